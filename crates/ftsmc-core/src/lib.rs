@@ -1,0 +1,36 @@
+//! # ftsmc-core
+//!
+//! The science of ftsmc: the nonlinear uncertain mass–spring benchmark of
+//! Amirkhani, Mobayen et al., "Fast terminal sliding mode tracking control of
+//! nonlinear uncertain mass–spring system with experimental verifications"
+//! (IJARS 2019), under the FTSMC of its Theorem 1 and the PID it compares with,
+//! as pinned by the project's MODEL.md.
+//!
+//! - [`plant`] and [`friction`]: eqs. 1, 17–19, mass step and disturbance force;
+//! - [`reference`]: the sinusoidal reference and its derivatives;
+//! - [`noise`]: seeded, counter-based measurement noise;
+//! - [`controller`]: the FTSMC (eqs. 6–8) and the PID behind [`controller::ControlLaw`];
+//! - [`integrator`]: fixed-step Bogacki–Shampine RK3;
+//! - [`simulate`]: one closed-loop run, [`metrics`] accumulated as it goes;
+//! - [`theory`]: the finite-time bounds of Lemma 1;
+//! - [`params`]: the one vocabulary of parameters and the paper's four runs.
+
+#![warn(missing_docs)]
+
+pub mod controller;
+pub mod error;
+pub mod friction;
+pub mod integrator;
+pub mod math;
+pub mod metrics;
+pub mod noise;
+pub mod params;
+pub mod plant;
+pub mod reference;
+pub mod simulate;
+pub mod theory;
+
+pub use error::Error;
+pub use metrics::{ErrorWindow, Metrics};
+pub use params::{ControllerKind, PaperRun, Params, Value, VOCABULARY};
+pub use simulate::{run_with, simulate, NoiseInput, Simulation, Status, Trajectory};

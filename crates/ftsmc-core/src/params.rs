@@ -1,0 +1,436 @@
+//! The one vocabulary of parameters (MODEL.md, "One vocabulary"), its defaults,
+//! allowed ranges and the four paper runs.
+//!
+//! Every parameter has one name, used alike by the Python API (keywords), the
+//! CLI (`--set name=value`) and sweep axes. [`VOCABULARY`] is the single table
+//! from which the setters, the checks and the CLI help are all derived.
+
+use crate::error::Error;
+
+/// The allowed range of a numeric parameter. Every range also requires a finite value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Range {
+    /// Any finite number.
+    Finite,
+    /// `> 0`.
+    Positive,
+    /// `≥ 0`.
+    NonNegative,
+    /// `≠ 0`.
+    NonZero,
+    /// `0 < x < 1`.
+    OpenUnit,
+}
+
+impl Range {
+    /// Whether `x` lies in the range (NaN and ±inf never do).
+    pub fn contains(self, x: f64) -> bool {
+        x.is_finite()
+            && match self {
+                Range::Finite => true,
+                Range::Positive => x > 0.0,
+                Range::NonNegative => x >= 0.0,
+                Range::NonZero => x != 0.0,
+                Range::OpenUnit => x > 0.0 && x < 1.0,
+            }
+    }
+
+    /// The range in words, as error messages and `--help` print it.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Range::Finite => "any finite number",
+            Range::Positive => "a finite number > 0",
+            Range::NonNegative => "a finite number >= 0",
+            Range::NonZero => "a finite number != 0",
+            Range::OpenUnit => "0 < x < 1",
+        }
+    }
+}
+
+/// A value of the vocabulary: a number or one of a choice's options.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    /// A numeric parameter.
+    Real(f64),
+    /// A choice (`friction`, `accel`, `phi_sdot`, `mode`).
+    Choice(String),
+}
+
+/// What kind of value a parameter takes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Kind {
+    /// A number in a range.
+    Real(Range),
+    /// One of the listed options.
+    Choice(&'static [&'static str]),
+}
+
+/// One entry of the vocabulary: name, group, unit, meaning and allowed values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    /// The parameter's one name.
+    pub name: &'static str,
+    /// Its group in MODEL.md's table (plant, FTSMC, …).
+    pub group: &'static str,
+    /// SI unit, or "-" for dimensionless / choices.
+    pub unit: &'static str,
+    /// What it means, with the equation it enters.
+    pub doc: &'static str,
+    /// The values it takes.
+    pub kind: Kind,
+}
+
+/// Friction law of the plant (MODEL.md "Plant").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrictionKind {
+    /// Stick–slip with static μ_s while |x2| ≤ v_tol, kinetic μ_k otherwise (eq. 19 read physically).
+    Karnopp,
+    /// `−μ_k·m·g·sgn(x2)` always (eq. 17 literally).
+    Sign,
+}
+
+/// Where the FTSMC's σ takes the acceleration from (MODEL.md `accel`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AccelSource {
+    /// The plant's true ẋ2 at that stage (σ is the paper's σ of eq. 7).
+    Plant,
+    /// The nominal model `f̂ − a·u` (ṡ = ŝ').
+    Model,
+}
+
+/// Which ṡ multiplies Φ in u̇ (MODEL.md `phi_sdot`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PhiSdot {
+    /// The nominal-model ŝ' printed in eq. 8.
+    Model,
+    /// The same ṡ that σ uses.
+    Sigma,
+}
+
+/// How the controller is evaluated by the integrator (MODEL.md "Integration").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// At every RK3 stage, as Simulink's ode3 does.
+    Continuous,
+    /// Once per `control_period`, u held in between (the 10 ms rig).
+    Sampled,
+}
+
+macro_rules! choice_names {
+    ($ty:ident { $($variant:ident => $text:literal),+ $(,)? }) => {
+        impl $ty {
+            /// The option names, in the vocabulary's spelling.
+            pub const NAMES: &'static [&'static str] = &[$($text),+];
+            /// The option's name.
+            pub fn name(self) -> &'static str {
+                match self { $($ty::$variant => $text),+ }
+            }
+            /// Parse an option name; `param` names the parameter in the error.
+            pub fn parse(param: &str, text: &str) -> Result<Self, Error> {
+                match text {
+                    $($text => Ok($ty::$variant),)+
+                    _ => Err(Error::UnknownChoice {
+                        name: param.to_owned(),
+                        value: text.to_owned(),
+                        allowed: format!("one of {}", Self::NAMES.join(", ")),
+                    }),
+                }
+            }
+        }
+    };
+}
+choice_names!(FrictionKind { Karnopp => "karnopp", Sign => "sign" });
+choice_names!(AccelSource { Plant => "plant", Model => "model" });
+choice_names!(PhiSdot { Model => "model", Sigma => "sigma" });
+choice_names!(Mode { Continuous => "continuous", Sampled => "sampled" });
+
+/// The controller's nominal mass at the paper's values, `m̂ = m_c + m_s/3` (eq. 18).
+pub const PAPER_M_HAT: f64 = 0.850 + 0.260 / 3.0;
+
+macro_rules! vocabulary {
+    (
+        reals { $( $rf:ident : $group:literal, $unit:literal, $range:ident, $default:expr, $doc:literal; )* }
+        choices { $( $cf:ident : $cty:ident, $cgroup:literal, $cdefault:expr, $cdoc:literal; )* }
+    ) => {
+        /// Every parameter of a closed-loop run, by its vocabulary name.
+        ///
+        /// [`Params::default`] is MODEL.md's defaults (noise on, no mass step);
+        /// [`PaperRun::params`] gives the four runs of the paper.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct Params {
+            $( #[doc = $doc] pub $rf: f64, )*
+            $( #[doc = $cdoc] pub $cf: $cty, )*
+        }
+
+        impl Default for Params {
+            fn default() -> Self {
+                Params { $( $rf: $default, )* $( $cf: $cdefault, )* }
+            }
+        }
+
+        /// The vocabulary, in MODEL.md's order: one entry per parameter.
+        pub const VOCABULARY: &[ParamSpec] = &[
+            $( ParamSpec { name: stringify!($rf), group: $group, unit: $unit, doc: $doc, kind: Kind::Real(Range::$range) }, )*
+            $( ParamSpec { name: stringify!($cf), group: $cgroup, unit: "-", doc: $cdoc, kind: Kind::Choice($cty::NAMES) }, )*
+        ];
+
+        impl Params {
+            /// Set one parameter by name, checking its type and range.
+            pub fn set(&mut self, name: &str, value: Value) -> Result<(), Error> {
+                match (name, value) {
+                    $( (stringify!($rf), Value::Real(x)) => {
+                        if !Range::$range.contains(x) {
+                            return Err(Error::out_of_range(name, x, Range::$range.describe()));
+                        }
+                        self.$rf = x;
+                    } )*
+                    $( (stringify!($cf), Value::Choice(text)) => { self.$cf = $cty::parse(name, &text)?; } )*
+                    $( (stringify!($rf), Value::Choice(text)) => {
+                        return Err(Error::WrongType { name: name.to_owned(), expected: "a number".into(), got: format!("{text:?}") });
+                    } )*
+                    $( (stringify!($cf), Value::Real(x)) => {
+                        return Err(Error::WrongType {
+                            name: name.to_owned(),
+                            expected: format!("one of {}", $cty::NAMES.join(", ")),
+                            got: format!("{x}"),
+                        });
+                    } )*
+                    _ => return Err(unknown_parameter(name)),
+                }
+                Ok(())
+            }
+
+            /// Read one parameter by name.
+            pub fn get(&self, name: &str) -> Result<Value, Error> {
+                match name {
+                    $( stringify!($rf) => Ok(Value::Real(self.$rf)), )*
+                    $( stringify!($cf) => Ok(Value::Choice(self.$cf.name().to_owned())), )*
+                    _ => Err(unknown_parameter(name)),
+                }
+            }
+
+            /// Check every parameter against its range (fields may have been set directly).
+            fn check_ranges(&self) -> Result<(), Error> {
+                $( if !Range::$range.contains(self.$rf) {
+                    return Err(Error::out_of_range(stringify!($rf), self.$rf, Range::$range.describe()));
+                } )*
+                Ok(())
+            }
+        }
+    };
+}
+
+vocabulary! {
+    reals {
+        m_c: "plant", "kg", Positive, 0.850, "cart mass (eq. 18)";
+        m_s: "plant", "kg", NonNegative, 0.260, "spring mass; one third of it moves with the cart (eq. 18)";
+        k: "plant", "N/m", Positive, 177.0, "spring stiffness (eq. 1)";
+        g: "plant", "m/s^2", NonNegative, 9.8, "gravitational acceleration (eq. 1), also used by the controller's model";
+        mu_s: "plant", "-", NonNegative, 0.24, "static friction coefficient (eq. 19)";
+        mu_k: "plant", "-", NonNegative, 0.11, "kinetic friction coefficient (eq. 19)";
+        v_tol: "plant", "m/s", NonNegative, 1e-4, "Karnopp stick band: |x2| <= v_tol counts as stuck";
+        dm: "mass step", "kg", Finite, 0.0, "mass added to the cart at t_m (1.5 kg in the paper's mass runs)";
+        t_m: "mass step", "s", Finite, 20.0, "time of the mass step";
+        d_amp: "disturbance", "N", Finite, 5.0, "amplitude A_d of the disturbance force A_d*sin(d_omega*t)";
+        d_omega: "disturbance", "rad/s", Finite, core::f64::consts::PI, "angular frequency of the disturbance force";
+        d_on: "disturbance", "s", Finite, 20.0, "time from which the disturbance acts";
+        r_amp: "reference", "m", Finite, 0.02, "reference amplitude A_r of x1d = A_r*sin(r_omega*t)";
+        r_omega: "reference", "rad/s", Finite, 1.0, "reference angular frequency";
+        noise_amp: "noise", "m (m/s)", NonNegative, 0.001, "measurement-noise amplitude a: n = a*sqrt(v)*N(0,1); 0 turns noise off";
+        noise_var: "noise", "-", NonNegative, 0.2, "variance v of the Gaussian measurement noise";
+        noise_period: "noise", "s", Positive, 0.01, "noise sample-and-hold period";
+        c1: "FTSMC", "1/s", Finite, 1.0, "sliding-surface gain on e1 (eq. 6)";
+        c2: "FTSMC", "-", NonZero, 0.05, "sliding-surface gain on e2 (eq. 6), c2 != 0";
+        lam: "FTSMC", "1/s", Positive, 10.0, "linear gain lambda of the fast terminal manifold (eq. 7)";
+        mu: "FTSMC", "-", Positive, 1.5, "terminal gain mu of eq. 7 (the paper's printed 'l = 1.5')";
+        eta: "FTSMC", "-", OpenUnit, 0.6, "terminal exponent eta of eqs. 7-8, 0 < eta < 1 (not printed; 3/5 assumed)";
+        kappa: "FTSMC", "-", Positive, 2.5, "gain kappa on sig(sigma, eta) (eq. 8)";
+        gamma: "FTSMC", "1/s", Positive, 5.5, "gain gamma on sigma (eq. 8)";
+        chi: "FTSMC", "-", NonNegative, 2.0, "switching gain chi on sgn(sigma) (eqs. 8-9; the paper's printed 'beta = 2')";
+        s_min: "FTSMC", "-", Positive, 1e-4, "clamp of |s| in Phi = lam + mu*eta*max(|s|, s_min)^(eta-1)";
+        m_hat: "controller's model", "kg", Positive, PAPER_M_HAT, "mass the controller assumes (m_c + m_s/3 at the paper's values)";
+        k_hat: "controller's model", "N/m", Positive, 177.0, "stiffness the controller assumes";
+        mu_hat: "controller's model", "-", NonNegative, 0.11, "friction coefficient the controller assumes";
+        kp: "PID", "1", Finite, 7.0, "proportional gain (u in m per m of error)";
+        ki: "PID", "1/s", Finite, 30.0, "integral gain";
+        kd: "PID", "s", Finite, 0.1, "derivative gain";
+        h: "integration", "s", Positive, 0.01, "fixed step of the RK3 (Bogacki-Shampine) integrator";
+        t_end: "integration", "s", Positive, 40.0, "horizon; the run takes ceil(t_end/h) steps";
+        control_period: "integration", "s", Positive, 0.01, "controller period in sampled mode (a multiple of h)";
+        x1_0: "initial state", "m", Finite, 0.0, "initial position x1(0)";
+        x2_0: "initial state", "m/s", Finite, 0.0, "initial velocity x2(0)";
+        t_event: "metrics", "s", Finite, 20.0, "splits the error metrics into [0, t_event) and [t_event, t_end]";
+        sigma_band: "metrics", "-", Positive, 0.05, "band eps: sigma_settle is the time after which |sigma| <= eps";
+        s_band: "metrics", "-", Positive, 0.005, "band: s_settle is the time after which |s| <= s_band";
+    }
+    choices {
+        friction: FrictionKind, "plant", FrictionKind::Karnopp, "friction law: karnopp (stick-slip, default) or sign (eq. 17 literally)";
+        accel: AccelSource, "FTSMC reading", AccelSource::Plant, "acceleration in sigma's s-dot: plant (true x2-dot) or model (f_hat - a*u)";
+        phi_sdot: PhiSdot, "FTSMC reading", PhiSdot::Model, "s-dot multiplying Phi in u-dot: model (eq. 8 as printed) or sigma (the one sigma uses)";
+        mode: Mode, "integration", Mode::Continuous, "controller evaluation: continuous (every RK3 stage) or sampled (every control_period, u held)";
+    }
+}
+
+fn unknown_parameter(name: &str) -> Error {
+    let known: Vec<&str> = VOCABULARY.iter().map(|p| p.name).collect();
+    Error::UnknownParameter { name: name.to_owned(), known: known.join(", ") }
+}
+
+/// Largest number of integration steps a run may take (guards against absurd requests).
+pub const MAX_STEPS: f64 = 1e8;
+
+impl Params {
+    /// Cart mass seen by the plant before the mass step, `m_c + m_s/3` (eq. 18).
+    pub fn mass0(&self) -> f64 {
+        self.m_c + self.m_s / 3.0
+    }
+
+    /// Number of integration steps, `ceil(t_end/h)` (a 1e-9 relative slack absorbs round-off).
+    pub fn n_steps(&self) -> usize {
+        (self.t_end / self.h * (1.0 - 1e-12)).ceil().max(1.0) as usize
+    }
+
+    /// Number of noise samples a run touches: one per `noise_period` over `[0, n_steps·h]`.
+    pub fn n_noise_samples(&self) -> usize {
+        crate::noise::sample_index(self.n_steps() as f64 * self.h, self.noise_period) + 1
+    }
+
+    /// Integration steps per control period in sampled mode.
+    pub fn steps_per_control(&self) -> usize {
+        (self.control_period / self.h).round().max(1.0) as usize
+    }
+
+    /// Check every range and the constraints that tie parameters together.
+    pub fn validate(&self) -> Result<(), Error> {
+        self.check_ranges()?;
+        if self.mass0() + self.dm <= 0.0 {
+            return Err(Error::out_of_range(
+                "dm",
+                self.dm,
+                format!("dm > -(m_c + m_s/3) = {} (the mass after the step must stay > 0)", -self.mass0()),
+            ));
+        }
+        let steps = (self.t_end / self.h).ceil();
+        if steps > MAX_STEPS {
+            return Err(Error::out_of_range(
+                "h",
+                self.h,
+                format!("h >= t_end/{MAX_STEPS:e} = {} (at most {MAX_STEPS:e} steps per run)", self.t_end / MAX_STEPS),
+            ));
+        }
+        if self.mode == Mode::Sampled {
+            let ratio = self.control_period / self.h;
+            if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 * ratio {
+                return Err(Error::out_of_range(
+                    "control_period",
+                    self.control_period,
+                    format!("a whole multiple of h = {} in sampled mode", self.h),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The four runs of the paper (MODEL.md, "The paper's runs").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PaperRun {
+    /// Figs. 2–3: no noise, disturbance from 20 s.
+    Nominal,
+    /// Figs. 4–5: noise, disturbance from 20 s.
+    Noisy,
+    /// Figs. 6–7: noise, disturbance from 20 s, +1.5 kg at 20 s.
+    NoisyMass,
+    /// Figs. 9–10: noise, no disturbance, +1.5 kg at 20 s (the rig).
+    Experiment,
+}
+
+choice_names!(PaperRun { Nominal => "nominal", Noisy => "noisy", NoisyMass => "noisy_mass", Experiment => "experiment" });
+
+impl PaperRun {
+    /// Every run, in the paper's order.
+    pub const ALL: [PaperRun; 4] = [PaperRun::Nominal, PaperRun::Noisy, PaperRun::NoisyMass, PaperRun::Experiment];
+
+    /// The run's parameters: MODEL.md's defaults with the run's noise, disturbance and Δm.
+    pub fn params(self) -> Params {
+        let mut p = Params::default();
+        match self {
+            PaperRun::Nominal => p.noise_amp = 0.0,
+            PaperRun::Noisy => {}
+            PaperRun::NoisyMass => p.dm = 1.5,
+            PaperRun::Experiment => {
+                p.d_amp = 0.0;
+                p.dm = 1.5;
+            }
+        }
+        p
+    }
+
+    /// The paper's figure numbers for (states, control and sliding variables).
+    pub fn figures(self) -> (u32, u32) {
+        match self {
+            PaperRun::Nominal => (2, 3),
+            PaperRun::Noisy => (4, 5),
+            PaperRun::NoisyMass => (6, 7),
+            PaperRun::Experiment => (9, 10),
+        }
+    }
+}
+
+/// Which controller closes the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// The fast terminal sliding mode controller of Theorem 1.
+    Ftsmc,
+    /// The paper's PID comparison.
+    Pid,
+}
+
+choice_names!(ControllerKind { Ftsmc => "ftsmc", Pid => "pid" });
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_name_round_trips_and_defaults_are_valid() {
+        let mut p = Params::default();
+        p.validate().unwrap();
+        for spec in VOCABULARY {
+            let v = p.get(spec.name).unwrap();
+            p.set(spec.name, v.clone()).unwrap();
+            assert_eq!(p.get(spec.name).unwrap(), v);
+        }
+        for run in PaperRun::ALL {
+            run.params().validate().unwrap();
+        }
+    }
+
+    #[test]
+    fn bad_values_name_the_parameter() {
+        let mut p = Params::default();
+        for (name, bad) in [("eta", 1.0), ("eta", 0.0), ("c2", 0.0), ("h", -0.01), ("k", 0.0), ("m_c", f64::NAN), ("chi", f64::INFINITY)] {
+            let err = p.set(name, Value::Real(bad)).unwrap_err();
+            assert_eq!(err.parameter(), name);
+            assert!(err.to_string().contains(name), "{err}");
+        }
+        let err = p.set("friction", Value::Choice("viscous".into())).unwrap_err();
+        assert!(matches!(err, Error::UnknownChoice { .. }));
+        let err = p.set("nope", Value::Real(1.0)).unwrap_err();
+        assert!(matches!(err, Error::UnknownParameter { .. }));
+        let err = p.set("friction", Value::Real(1.0)).unwrap_err();
+        assert!(matches!(err, Error::WrongType { .. }));
+        p.dm = -2.0;
+        assert_eq!(p.validate().unwrap_err().parameter(), "dm");
+    }
+
+    #[test]
+    fn step_counts() {
+        let p = Params::default();
+        assert_eq!(p.n_steps(), 4000);
+        assert_eq!(p.n_noise_samples(), 4001);
+        let mut q = p.clone();
+        q.h = 0.003;
+        assert_eq!(q.n_steps(), 13334);
+    }
+}

@@ -1,0 +1,63 @@
+//! The reference trajectory and its closed-form derivatives (MODEL.md "Reference").
+
+use crate::math::{cos, sin};
+
+/// The reference at one time: position and its first three derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceSample {
+    /// `x1d` (m).
+    pub x1d: f64,
+    /// `x2d = ẋ1d` (m/s).
+    pub x2d: f64,
+    /// `ẋ2d` (m/s²), used by ê2 (eq. 8).
+    pub x2d_dot: f64,
+    /// `ẍ2d` (m/s³), used by the FTSMC's u̇ (eq. 8).
+    pub x2d_ddot: f64,
+}
+
+/// A reference trajectory with derivatives up to the third, in closed form.
+pub trait Reference {
+    /// The reference and its derivatives at `t`.
+    fn sample(&self, t: f64) -> ReferenceSample;
+}
+
+/// `x1d = A_r·sin(ω_r·t)`, the paper's reference (0.02 m, 1 rad/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sinusoid {
+    /// Amplitude A_r (m).
+    pub amp: f64,
+    /// Angular frequency ω_r (rad/s).
+    pub omega: f64,
+}
+
+impl Reference for Sinusoid {
+    #[inline]
+    fn sample(&self, t: f64) -> ReferenceSample {
+        let (s, c) = (sin(self.omega * t), cos(self.omega * t));
+        let w = self.omega;
+        ReferenceSample {
+            x1d: self.amp * s,
+            x2d: self.amp * w * c,
+            x2d_dot: -(self.amp * w * w) * s,
+            x2d_ddot: -(self.amp * w * w * w) * c,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn derivatives_match_central_differences() {
+        let r = Sinusoid { amp: 0.02, omega: 1.3 };
+        let d = 1e-5;
+        for &t in &[0.0, 0.7, 3.1, 20.0] {
+            let (a, b, c) = (r.sample(t - d), r.sample(t), r.sample(t + d));
+            // Central difference error ~ d²/6·|f'''| ≤ 1e-11 here, round-off ~ 1e-17/d.
+            assert!(((c.x1d - a.x1d) / (2.0 * d) - b.x2d).abs() < 1e-9);
+            assert!(((c.x2d - a.x2d) / (2.0 * d) - b.x2d_dot).abs() < 1e-9);
+            assert!(((c.x2d_dot - a.x2d_dot) / (2.0 * d) - b.x2d_ddot).abs() < 1e-9);
+        }
+    }
+}
