@@ -1,0 +1,46 @@
+"""ftsmc: the nonlinear uncertain mass–spring benchmark under a fast terminal
+sliding mode controller and a PID (Amirkhani, Mobayen et al., IJARS 2019).
+
+The science runs in a Rust core (``ftsmc._core``); this package adds the
+user-facing API, the CLI (``ftsmc --help``) and the plots.
+
+>>> import ftsmc
+>>> r = ftsmc.simulate("noisy", "ftsmc", seed=1)
+>>> r.metrics["rms_e1_post"] < 0.01
+True
+"""
+
+from ftsmc._errors import ParameterError, SimulationError
+from ftsmc.simulation import (
+    CONTROLLERS,
+    CSV_COLUMNS,
+    PAPER_RUNS,
+    SimulationResult,
+    metric_names,
+    noise_samples,
+    parameters,
+    resolve_params,
+    simulate,
+)
+from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, t_s, t_sigma
+from ftsmc._core import __version__
+
+__all__ = [
+    "CONTROLLERS",
+    "CSV_COLUMNS",
+    "PAPER_RUNS",
+    "ChiRequirement",
+    "ParameterError",
+    "SimulationError",
+    "SimulationResult",
+    "__version__",
+    "chi_requirement",
+    "finite_time_bounds",
+    "metric_names",
+    "noise_samples",
+    "parameters",
+    "resolve_params",
+    "simulate",
+    "t_s",
+    "t_sigma",
+]

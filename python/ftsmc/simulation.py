@@ -1,0 +1,259 @@
+"""One closed-loop run: :func:`simulate` and its :class:`SimulationResult`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ftsmc import _core
+from ftsmc._errors import parameter_error
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+#: The paper's four runs (MODEL.md, "The paper's runs").
+PAPER_RUNS = ("nominal", "noisy", "noisy_mass", "experiment")
+#: The two controllers.
+CONTROLLERS = ("ftsmc", "pid")
+#: Columns of a run's CSV, in order.
+CSV_COLUMNS = ("t", "x1", "x2", "u", "x1d", "e1", "s", "sigma")
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """The outcome of one closed-loop run.
+
+    Every array is float64 of shape ``(samples,)``, one entry per output time
+    ``t_n = n·h`` from 0 to the end of the run (fewer when it diverged).
+
+    Attributes
+    ----------
+    t : ndarray
+        Time (s).
+    x1, x2 : ndarray
+        True position (m) and velocity (m/s) of the cart.
+    u : ndarray
+        Control output applied, the spring's base displacement (m).
+    x1d, x2d : ndarray
+        Reference position (m) and velocity (m/s).
+    e1 : ndarray
+        True tracking error ``x1 - x1d`` (m).
+    s, sigma : ndarray
+        Sliding surface (eq. 6) and fast terminal manifold (eq. 7) the FTSMC
+        computed from its measurements; NaN for the PID.
+    accel : ndarray
+        The plant's true acceleration (m/s²).
+    noise : ndarray
+        Measurement noise ``(n1, n2)`` actually used, shape ``(noise samples, 2)``,
+        one row per ``noise_period`` (empty when noise is off).
+    metrics : dict
+        Metrics accumulated during the run (see :func:`ftsmc.metric_names`).
+    status : {"completed", "diverged"}
+        How the run ended.
+    t_diverged : float or None
+        Time at which the state stopped being finite.
+    run, controller : str
+        The paper run the parameters started from, and the controller.
+    seed : int
+        Seed of the noise stream (unused when ``noise=`` was given).
+    params : dict
+        Every parameter of the run, after overrides.
+    """
+
+    t: np.ndarray
+    x1: np.ndarray
+    x2: np.ndarray
+    u: np.ndarray
+    x1d: np.ndarray
+    x2d: np.ndarray
+    e1: np.ndarray
+    s: np.ndarray
+    sigma: np.ndarray
+    accel: np.ndarray
+    noise: np.ndarray
+    metrics: dict[str, float]
+    status: str
+    t_diverged: float | None
+    run: str
+    controller: str
+    seed: int
+    params: dict[str, Any] = field(repr=False)
+
+    @property
+    def message(self) -> str:
+        """The status in words."""
+        if self.status == "completed":
+            return f"completed: {self.t.size} samples to t = {self.t[-1]:g} s"
+        return f"diverged: the state stopped being finite at t = {self.t_diverged:g} s; arrays end at the last finite sample"
+
+    @property
+    def ok(self) -> bool:
+        """Whether the run reached its end with a finite state."""
+        return self.status == "completed"
+
+    def __repr__(self) -> str:
+        return (
+            f"SimulationResult(run={self.run!r}, controller={self.controller!r}, status={self.status!r}, "
+            f"samples={self.t.size}, rms_e1={self.metrics['rms_e1']:.4g})"
+        )
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The CSV columns ``t, x1, x2, u, x1d, e1, s, sigma`` as a dict of arrays."""
+        return {name: getattr(self, name) for name in CSV_COLUMNS}
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """The time series as a pandas DataFrame (pandas is imported here, not before)."""
+        import pandas as pd
+
+        data = self.columns()
+        data["x2d"] = self.x2d
+        data["accel"] = self.accel
+        return pd.DataFrame(data)
+
+    def to_csv(self, path: str) -> None:
+        """Write ``t,x1,x2,u,x1d,e1,s,sigma`` to ``path``, every float to round-trip precision."""
+        table = np.column_stack([self.columns()[c] for c in CSV_COLUMNS])
+        np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g")
+
+    def plot(self, axes: Any = None) -> Any:
+        """Plot position, velocity, control output and sliding variables; returns the figure.
+
+        matplotlib is imported only when this is called.
+        """
+        from ftsmc.plotting import plot_result
+
+        return plot_result(self, axes=axes)
+
+
+def _check_seed(seed: Any) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+        raise parameter_error("seed", seed, "an integer 0 <= seed < 2**64")
+    return int(seed)
+
+
+def _check_noise(noise: Any) -> np.ndarray:
+    try:
+        arr = np.ascontiguousarray(np.asarray(noise, dtype=np.float64))
+    except (TypeError, ValueError) as exc:
+        raise parameter_error("noise", type(noise).__name__, f"an array of floats of shape (samples, 2) ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise parameter_error("noise", f"array of shape {arr.shape}", "an array of shape (samples, 2): columns n1 (m), n2 (m/s)")
+    return arr
+
+
+def simulate(
+    run: str = "nominal",
+    controller: str = "ftsmc",
+    *,
+    seed: int = 0,
+    noise: Any = None,
+    **params: float | str,
+) -> SimulationResult:
+    """Simulate one closed-loop run of the mass–spring benchmark.
+
+    Parameters
+    ----------
+    run : {"nominal", "noisy", "noisy_mass", "experiment"}
+        The paper run whose parameters are the starting point (MODEL.md,
+        "The paper's runs"): figures 2–3, 4–5, 6–7 and 9–10.
+    controller : {"ftsmc", "pid"}
+        The FTSMC of Theorem 1 or the paper's PID.
+    seed : int, default 0
+        Seed of the measurement-noise stream (independent channels for
+        position and velocity). The same seed gives the same numbers on any machine.
+    noise : array_like of shape (samples, 2), optional
+        Measurement noise ``(n1, n2)`` in m and m/s, one row per
+        ``noise_period`` (row k held over ``[k·noise_period, (k+1)·noise_period)``),
+        used as given in place of the seeded stream (``noise_amp`` and
+        ``noise_var`` are then not applied). It needs at least
+        :func:`ftsmc.noise_samples` rows.
+    **params
+        Any parameter of the vocabulary by name, e.g. ``chi=5``, ``eta=5/7``,
+        ``friction="sign"``, ``mode="sampled"``. :func:`ftsmc.parameters`
+        lists them with units, defaults and allowed ranges.
+
+    Returns
+    -------
+    SimulationResult
+        Arrays, metrics and status. A run whose state stops being finite ends
+        there with ``status == "diverged"``.
+
+    Raises
+    ------
+    ParameterError
+        (a ``ValueError``) naming the parameter, its value and the allowed range.
+
+    References
+    ----------
+    Amirkhani, Mobayen et al., IJARS 16(1), 2019, eqs. 1–8 and 17–19.
+
+    Examples
+    --------
+    >>> import ftsmc
+    >>> r = ftsmc.simulate("noisy_mass", "ftsmc", chi=5)
+    >>> r.status
+    'completed'
+    >>> round(r.t[-1], 6)
+    40.0
+    """
+    seed = _check_seed(seed)
+    arr = None if noise is None else _check_noise(noise)
+    if not isinstance(run, str):
+        raise parameter_error("run", run, "one of " + ", ".join(PAPER_RUNS))
+    if not isinstance(controller, str):
+        raise parameter_error("controller", controller, "one of " + ", ".join(CONTROLLERS))
+    out = _core.simulate(run, controller, dict(params), seed, arr)
+    return SimulationResult(
+        t=out["t"],
+        x1=out["x1"],
+        x2=out["x2"],
+        u=out["u"],
+        x1d=out["x1d"],
+        x2d=out["x2d"],
+        e1=out["e1"],
+        s=out["s"],
+        sigma=out["sigma"],
+        accel=out["accel"],
+        noise=out["noise"],
+        metrics=dict(out["metrics"]),
+        status=out["status"],
+        t_diverged=out["t_diverged"],
+        run=run,
+        controller=controller,
+        seed=seed,
+        params=dict(out["params"]),
+    )
+
+
+def resolve_params(run: str = "nominal", **params: float | str) -> dict[str, Any]:
+    """Every parameter of ``run`` after ``params`` are applied and checked."""
+    return dict(_core.resolve_params(run, dict(params)))
+
+
+def noise_samples(run: str = "nominal", **params: float | str) -> int:
+    """Rows an explicit ``noise=`` array needs for this run: one per ``noise_period`` over ``[0, t_end]``, both ends included."""
+    return int(_core.noise_samples(run, dict(params)))
+
+
+def parameters() -> list[dict[str, Any]]:
+    """The vocabulary: for every parameter its name, group, unit, meaning, default and allowed values."""
+    return [dict(d) for d in _core.vocabulary()]
+
+
+def metric_names() -> list[str]:
+    """Names of the metrics every run reports, in order."""
+    return list(_core.metric_names())
+
+
+def format_metric(value: float) -> str:
+    """A metric for a table: 4 significant digits, ``inf``/``nan`` spelled out."""
+    if math.isnan(value):
+        return "nan"
+    if math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return f"{value:.4g}"
+
+

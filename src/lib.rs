@@ -1,0 +1,254 @@
+//! The thin pyo3 binding of `ftsmc-core`: convert inputs, detach from the
+//! interpreter, call the core, convert outputs. No science here.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use ftsmc_core::params::{Kind, Range};
+use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, PaperRun, Params, Status, Value, VOCABULARY};
+use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
+
+pyo3::create_exception!(ftsmc, ParameterError, PyValueError, "A parameter outside its allowed range, of the wrong type, or unknown.");
+pyo3::create_exception!(ftsmc, SimulationError, PyRuntimeError, "A run that failed inside the engine (an internal error, never bad input).");
+
+/// Turn a core error into `ParameterError` carrying `.parameter`, `.value` and `.allowed`.
+fn parameter_error(py: Python<'_>, e: Error) -> PyErr {
+    let err = ParameterError::new_err(e.to_string());
+    let exc = err.value(py);
+    let (value, allowed): (Py<PyAny>, String) = match &e {
+        Error::OutOfRange { value, allowed, .. } => (value.into_pyobject(py).unwrap().into_any().unbind(), allowed.clone()),
+        Error::UnknownChoice { value, allowed, .. } => (value.into_pyobject(py).unwrap().into_any().unbind(), allowed.clone()),
+        Error::WrongType { got, expected, .. } => (got.into_pyobject(py).unwrap().into_any().unbind(), expected.clone()),
+        Error::UnknownParameter { known, .. } => (py.None(), format!("one of {known}")),
+        Error::Noise { reason } => (py.None(), reason.clone()),
+    };
+    let _ = exc.setattr("parameter", e.parameter());
+    let _ = exc.setattr("value", value);
+    let _ = exc.setattr("allowed", allowed);
+    err
+}
+
+/// A Python value of the vocabulary: a str is a choice, an int or float a number; bool and the rest are refused.
+fn to_value(name: &str, obj: &Bound<'_, PyAny>) -> Result<Value, Error> {
+    let wrong = |got: String| Error::WrongType { name: name.to_owned(), expected: "a number or a choice name".into(), got };
+    if obj.is_instance_of::<PyString>() {
+        Ok(Value::Choice(obj.extract::<String>().map_err(|e| wrong(e.to_string()))?))
+    } else if obj.is_instance_of::<PyBool>() {
+        Err(wrong(format!("bool {obj}")))
+    } else if obj.is_instance_of::<PyFloat>() || obj.is_instance_of::<PyInt>() || obj.hasattr("__float__").unwrap_or(false) {
+        match obj.extract::<f64>() {
+            Ok(x) => Ok(Value::Real(x)),
+            Err(_) => Err(wrong(format!("{obj}"))),
+        }
+    } else {
+        let ty = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+        Err(wrong(format!("{ty} {obj}")))
+    }
+}
+
+/// The parameters of paper run `run` with `overrides` applied and checked.
+fn build_params(run: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<Params, Error> {
+    let mut p = PaperRun::parse("run", run)?.params();
+    if let Some(d) = overrides {
+        for (key, value) in d.iter() {
+            let name: String = key.extract().map_err(|_| Error::WrongType {
+                name: key.to_string(),
+                expected: "a parameter name (str)".into(),
+                got: key.to_string(),
+            })?;
+            let v = to_value(&name, &value)?;
+            p.set(&name, v)?;
+        }
+    }
+    p.validate()?;
+    Ok(p)
+}
+
+fn params_dict<'py>(py: Python<'py>, p: &Params) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for spec in VOCABULARY {
+        match p.get(spec.name).expect("vocabulary names are known") {
+            Value::Real(x) => d.set_item(spec.name, x)?,
+            Value::Choice(s) => d.set_item(spec.name, s)?,
+        }
+    }
+    Ok(d)
+}
+
+/// `resolve_params(run, overrides) -> dict`: every parameter of the run after overrides.
+#[pyfunction]
+#[pyo3(signature = (run, overrides=None))]
+fn resolve_params<'py>(py: Python<'py>, run: &str, overrides: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    let p = build_params(run, overrides).map_err(|e| parameter_error(py, e))?;
+    params_dict(py, &p)
+}
+
+/// `noise_samples(run, overrides) -> int`: rows an explicit noise array needs.
+#[pyfunction]
+#[pyo3(signature = (run, overrides=None))]
+fn noise_samples(py: Python<'_>, run: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<usize> {
+    let p = build_params(run, overrides).map_err(|e| parameter_error(py, e))?;
+    Ok(p.n_noise_samples())
+}
+
+/// `vocabulary() -> list[dict]`: name, group, unit, doc, kind, range/options of every parameter.
+#[pyfunction]
+fn vocabulary<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+    let defaults = Params::default();
+    let list = PyList::empty(py);
+    for spec in VOCABULARY {
+        let d = PyDict::new(py);
+        d.set_item("name", spec.name)?;
+        d.set_item("group", spec.group)?;
+        d.set_item("unit", spec.unit)?;
+        d.set_item("doc", spec.doc)?;
+        match spec.kind {
+            Kind::Real(r) => {
+                d.set_item("kind", "real")?;
+                d.set_item("allowed", r.describe())?;
+                d.set_item("range", range_name(r))?;
+            }
+            Kind::Choice(options) => {
+                d.set_item("kind", "choice")?;
+                d.set_item("allowed", format!("one of {}", options.join(", ")))?;
+                d.set_item("options", options.to_vec())?;
+            }
+        }
+        match defaults.get(spec.name).expect("known") {
+            Value::Real(x) => d.set_item("default", x)?,
+            Value::Choice(s) => d.set_item("default", s)?,
+        }
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+fn range_name(r: Range) -> &'static str {
+    match r {
+        Range::Finite => "finite",
+        Range::Positive => "positive",
+        Range::NonNegative => "nonnegative",
+        Range::NonZero => "nonzero",
+        Range::OpenUnit => "open_unit",
+    }
+}
+
+/// `metric_names() -> list[str]`: the metrics' names, in order.
+#[pyfunction]
+fn metric_names() -> Vec<&'static str> {
+    Metrics::NAMES.to_vec()
+}
+
+/// `simulate(run, controller, overrides, seed, noise) -> dict` of arrays, metrics and status.
+#[pyfunction]
+#[pyo3(signature = (run, controller, overrides=None, seed=0, noise=None))]
+fn simulate<'py>(
+    py: Python<'py>,
+    run: &str,
+    controller: &str,
+    overrides: Option<&Bound<'py, PyDict>>,
+    seed: u64,
+    noise: Option<PyReadonlyArray2<'py, f64>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = build_params(run, overrides).map_err(|e| parameter_error(py, e))?;
+    let kind = ControllerKind::parse("controller", controller).map_err(|e| parameter_error(py, e))?;
+    let given: Option<Vec<[f64; 2]>> = match &noise {
+        None => None,
+        Some(a) => {
+            let a = a.as_array();
+            if a.ncols() != 2 {
+                return Err(parameter_error(
+                    py,
+                    Error::Noise { reason: format!("it has shape ({}, {}); it must be (samples, 2)", a.nrows(), a.ncols()) },
+                ));
+            }
+            Some(a.rows().into_iter().map(|r| [r[0], r[1]]).collect())
+        }
+    };
+    let outcome = py.detach(|| {
+        catch_unwind(AssertUnwindSafe(|| {
+            let input = match &given {
+                None => NoiseInput::Seeded { seed, run: 0 },
+                Some(v) => NoiseInput::Given(v),
+            };
+            ftsmc_core::simulate(&p, kind, input)
+        }))
+    });
+    let sim = match outcome {
+        Ok(Ok(sim)) => sim,
+        Ok(Err(e)) => return Err(parameter_error(py, e)),
+        Err(panic) => {
+            let msg = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown panic".into());
+            return Err(SimulationError::new_err(format!("internal error in the engine: {msg}")));
+        }
+    };
+    let out = PyDict::new(py);
+    let tr = sim.trajectory;
+    for (name, v) in [
+        ("t", tr.t),
+        ("x1", tr.x1),
+        ("x2", tr.x2),
+        ("u", tr.u),
+        ("x1d", tr.x1d),
+        ("x2d", tr.x2d),
+        ("e1", tr.e1),
+        ("s", tr.s),
+        ("sigma", tr.sigma),
+        ("accel", tr.accel),
+    ] {
+        out.set_item(name, PyArray1::from_vec(py, v))?;
+    }
+    let rows = tr.noise.len();
+    let flat: Vec<f64> = tr.noise.into_iter().flatten().collect();
+    out.set_item("noise", PyArray1::from_vec(py, flat).reshape([rows, 2])?)?;
+    let metrics = PyDict::new(py);
+    for (name, value) in Metrics::NAMES.iter().zip(sim.metrics.values()) {
+        metrics.set_item(*name, value)?;
+    }
+    out.set_item("metrics", metrics)?;
+    match sim.status {
+        Status::Completed => {
+            out.set_item("status", "completed")?;
+            out.set_item("t_diverged", py.None())?;
+        }
+        Status::Diverged { t } => {
+            out.set_item("status", "diverged")?;
+            out.set_item("t_diverged", t)?;
+        }
+    }
+    out.set_item("params", params_dict(py, &p)?)?;
+    Ok(out)
+}
+
+/// `t_sigma(sigma0, gamma, kappa, eta) -> float`: Lemma 1 bound on σ's reaching time.
+#[pyfunction]
+fn t_sigma(sigma0: f64, gamma: f64, kappa: f64, eta: f64) -> f64 {
+    ftsmc_core::theory::t_sigma(sigma0, gamma, kappa, eta)
+}
+
+/// `t_s(s0, lam, mu, eta) -> float`: Lemma 1 bound on s's reaching time on σ = 0.
+#[pyfunction]
+fn t_s(s0: f64, lam: f64, mu: f64, eta: f64) -> f64 {
+    ftsmc_core::theory::t_s(s0, lam, mu, eta)
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ParameterError", m.py().get_type::<ParameterError>())?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(resolve_params, m)?)?;
+    m.add_function(wrap_pyfunction!(noise_samples, m)?)?;
+    m.add_function(wrap_pyfunction!(vocabulary, m)?)?;
+    m.add_function(wrap_pyfunction!(metric_names, m)?)?;
+    m.add_function(wrap_pyfunction!(t_sigma, m)?)?;
+    m.add_function(wrap_pyfunction!(t_s, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
