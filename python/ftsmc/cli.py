@@ -1,0 +1,108 @@
+"""The ``ftsmc`` command line: ``ftsmc simulate`` and ``ftsmc reproduce``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any, Sequence
+
+from ftsmc._errors import ParameterError, parameter_error
+from ftsmc.simulation import CONTROLLERS, PAPER_RUNS, parameters, simulate
+
+
+def _parameter_help() -> str:
+    lines = ["parameters (--set name=value), by group:"]
+    group = None
+    for p in parameters():
+        if p["group"] != group:
+            group = p["group"]
+            lines.append(f"  {group}:")
+        default = p["default"] if isinstance(p["default"], str) else f"{p['default']:g}"
+        lines.append(f"    {p['name']:<15} [{p['unit']}] {p['doc']} (default {default}; {p['allowed']})")
+    lines.append("The run's own values (noise off for nominal, dm = 1.5 for the mass runs, d_amp = 0 for experiment) replace the defaults first.")
+    return "\n".join(lines)
+
+
+def _parse_set(items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise parameter_error("--set", item, "name=value, e.g. --set chi=5")
+        try:
+            out[name] = float(text)
+        except ValueError:
+            out[name] = text.strip()
+    return out
+
+
+def _seed(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise parameter_error("seed", text, "an integer 0 <= seed < 2**64") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``ftsmc``."""
+    parser = argparse.ArgumentParser(
+        prog="ftsmc",
+        description="Fast terminal sliding mode control of the nonlinear uncertain mass-spring benchmark (Amirkhani et al. 2019).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser(
+        "simulate",
+        help="simulate one closed-loop run and write its time series as CSV",
+        description="Simulate one closed-loop run; write t,x1,x2,u,x1d,e1,s,sigma as CSV (SI units: s, m, m/s).",
+        epilog=_parameter_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sim.add_argument("--run", default="nominal", help=f"paper run to start from: {', '.join(PAPER_RUNS)} (default nominal)")
+    sim.add_argument("--controller", default="ftsmc", help=f"controller: {', '.join(CONTROLLERS)} (default ftsmc)")
+    sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override one parameter (repeatable); see below")
+    sim.add_argument("--seed", type=str, default="0", help="seed of the measurement-noise stream (default 0)")
+    sim.add_argument("--out", required=True, help="CSV file to write")
+
+    rep = sub.add_parser(
+        "reproduce",
+        help="reproduce the paper: figures, metrics.csv and report.md",
+        description=(
+            "Run the paper's four runs (nominal, noisy, noisy_mass, experiment) under FTSMC and PID; write the counterparts "
+            "of figs. 2-7 and 9-10 as PNG, metrics.csv, and report.md testing each claim of the paper, with a sensitivity "
+            "study over h, the readings of eqs. 7-8 (accel, phi_sdot), eta, s_min, chi, sampled mode and the friction law."
+        ),
+        epilog=_parameter_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    rep.add_argument("--out", required=True, help="directory to write into (created if missing)")
+    rep.add_argument("--seed", type=str, default="0", help="seed of the measurement-noise stream (default 0)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``ftsmc``; returns the exit status (2 for bad input)."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "simulate":
+            result = simulate(args.run, args.controller, seed=_seed(args.seed), **_parse_set(args.set))
+            result.to_csv(args.out)
+            print(f"{result.message}; wrote {args.out}")
+            if not result.ok:
+                return 1
+        elif args.command == "reproduce":
+            from ftsmc.reproduce import reproduce
+
+            reproduce(args.out, seed=_seed(args.seed))
+    except ParameterError as exc:
+        print(f"ftsmc: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"ftsmc: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
