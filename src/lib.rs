@@ -238,6 +238,18 @@ fn t_s(s0: f64, lam: f64, mu: f64, eta: f64) -> f64 {
     ftsmc_core::theory::t_s(s0, lam, mu, eta)
 }
 
+/// `sigma_band(h, chi, kappa, gamma, eta) -> float`: σ's discretisation band.
+#[pyfunction]
+fn sigma_band(h: f64, chi: f64, kappa: f64, gamma: f64, eta: f64) -> f64 {
+    ftsmc_core::theory::sigma_band(h, chi, kappa, gamma, eta)
+}
+
+/// `s_band(sigma_band, mu, eta) -> float`: the band of s a σ in its band allows.
+#[pyfunction]
+fn s_band(sigma_band: f64, mu: f64, eta: f64) -> f64 {
+    ftsmc_core::theory::s_band(sigma_band, mu, eta)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
@@ -249,6 +261,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(metric_names, m)?)?;
     m.add_function(wrap_pyfunction!(t_sigma, m)?)?;
     m.add_function(wrap_pyfunction!(t_s, m)?)?;
+    m.add_function(wrap_pyfunction!(sigma_band, m)?)?;
+    m.add_function(wrap_pyfunction!(s_band, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

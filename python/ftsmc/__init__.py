@@ -22,7 +22,7 @@ from ftsmc.simulation import (
     resolve_params,
     simulate,
 )
-from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, t_s, t_sigma
+from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
 from ftsmc._core import __version__
 
 __all__ = [
@@ -40,6 +40,8 @@ __all__ = [
     "noise_samples",
     "parameters",
     "resolve_params",
+    "s_band",
+    "sigma_band",
     "simulate",
     "t_s",
     "t_sigma",

@@ -27,6 +27,12 @@ def _positive(name: str, x: float) -> float:
     return float(x)
 
 
+def _nonnegative(name: str, x: float) -> float:
+    if _finite(name, x) < 0:
+        raise parameter_error(name, x, "a finite number >= 0")
+    return float(x)
+
+
 def _eta(x: float) -> float:
     if not 0 < _finite("eta", x) < 1:
         raise parameter_error("eta", x, "0 < x < 1")
@@ -60,6 +66,22 @@ def t_s(s0: float, lam: float, mu: float, eta: float) -> float:
     ``exp(−(c1/c2)·t)``.
     """
     return float(_core.t_s(_finite("s0", s0), _positive("lam", lam), _positive("mu", mu), _eta(eta)))
+
+
+def sigma_band(h: float, chi: float, kappa: float, gamma: float, eta: float) -> float:
+    """σ's discretisation band under the fixed step ``h``: the root of ``ε = 2h·(χ + κ·ε^η + γ·ε)``.
+
+    On the exact, unperturbed plant σ enters this band no later than
+    :func:`t_sigma` plus one step (the property tests check it). +inf when ``2hγ ≥ 1``.
+    """
+    return float(
+        _core.sigma_band(_positive("h", h), _nonnegative("chi", chi), _positive("kappa", kappa), _positive("gamma", gamma), _eta(eta))
+    )
+
+
+def s_band(sigma_band: float, mu: float, eta: float) -> float:
+    """The band ``(2ε/μ)^(1/η)`` that s reaches, within :func:`t_s` computed with μ/2, while |σ| ≤ ε."""
+    return float(_core.s_band(_nonnegative("sigma_band", sigma_band), _positive("mu", mu), _eta(eta)))
 
 
 @dataclass(frozen=True)
