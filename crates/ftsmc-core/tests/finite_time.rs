@@ -1,6 +1,7 @@
 //! Theorem 1 on the exact, frictionless, unperturbed plant, over gains and plants
 //! in their valid ranges: σ enters its discretisation band no later than t_σ + h;
 //! s then reaches its band by t_σ + h + t_s; after that e1 decays at the rate c1/c2.
+//! χ ≥ 0.5 and η ≥ 0.5: see tests/test_finite_time.py for why the band needs them.
 
 use ftsmc_core::params::{ControllerKind, PaperRun, Params};
 use ftsmc_core::theory::{s_band, sigma_band, t_s, t_sigma};
@@ -33,7 +34,7 @@ proptest! {
     fn sliding_is_reached_in_finite_time(
         m_c in 0.3..3.0f64, m_s in 0.0..1.0f64, k in 50.0..400.0f64,
         c1 in 0.2..3.0f64, c2 in 0.02..0.2f64, lam in 1.0..20.0f64, mu in 0.2..3.0f64,
-        eta in 0.5..0.95f64, kappa in 0.5..5.0f64, gamma in 1.0..10.0f64, chi in 0.0..5.0f64,
+        eta in 0.5..0.95f64, kappa in 0.5..5.0f64, gamma in 1.0..10.0f64, chi in 0.5..5.0f64,
         h in prop::sample::select(vec![0.01, 0.005, 0.002]),
         x1_0 in -0.05..0.05f64, x2_0 in -0.2..0.2f64,
     ) {
@@ -61,11 +62,12 @@ proptest! {
             prop_assert!(tr.s[i].abs() <= sb, "t = {}: |s| = {:.3e} > band {sb:.3e} (t1 = {t1})", tr.t[i], tr.s[i].abs());
         }
 
-        // After t1, e1 decays at the rate c1/c2 down to the floor s_band/c1 that |s| ≤ s_band allows.
+        // After t1, c1·e1 + c2·ė1 = s: e1 decays at the rate c1/c2 down to the floor sup|s|/c1.
         let rate = c1 / c2;
         let e_start = tr.e1[i1].abs();
+        let s_sup = tr.s[i1..].iter().fold(0.0_f64, |m, s| m.max(s.abs()));
         for i in i1..tr.t.len() {
-            let envelope = e_start * (-rate * (tr.t[i] - tr.t[i1])).exp() + sb / c1;
+            let envelope = e_start * (-rate * (tr.t[i] - tr.t[i1])).exp() + s_sup / c1;
             // 1e-9 m: the integrator's own error over the horizon, far below any band here.
             prop_assert!(tr.e1[i].abs() <= envelope + 1e-9, "t = {}: |e1| = {:.3e} > {envelope:.3e}", tr.t[i], tr.e1[i].abs());
         }

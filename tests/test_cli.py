@@ -1,0 +1,77 @@
+"""The CLI, run as a subprocess like a user would."""
+
+import csv
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+import ftsmc
+
+
+def ftsmc_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_simulate_writes_the_csv(tmp_path):
+    out = tmp_path / "run.csv"
+    p = ftsmc_cli("simulate", "--run", "noisy_mass", "--controller", "ftsmc", "--set", "chi=5", "--set", "eta=0.714", "--seed", "4", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    with open(out) as fh:
+        header = next(csv.reader(fh))
+    assert header == ["t", "x1", "x2", "u", "x1d", "e1", "s", "sigma"]
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    api = ftsmc.simulate("noisy_mass", "ftsmc", chi=5, eta=0.714, seed=4)
+    np.testing.assert_array_equal(data[:, 3], api.u)  # %.17g round-trips exactly
+    np.testing.assert_array_equal(data[:, 7], api.sigma)
+
+
+def test_choices_through_set(tmp_path):
+    out = tmp_path / "run.csv"
+    p = ftsmc_cli("simulate", "--controller", "pid", "--set", "friction=sign", "--set", "mode=sampled", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert np.isnan(np.loadtxt(out, delimiter=",", skiprows=1)[:, 6]).all()
+
+
+def test_help_lists_parameters_with_units():
+    p = ftsmc_cli("simulate", "--help")
+    assert p.returncode == 0
+    for spec in ftsmc.parameters():
+        assert spec["name"] in p.stdout
+    assert "[N/m]" in p.stdout and "[kg]" in p.stdout
+    assert ftsmc_cli("reproduce", "--help").returncode == 0
+    assert "simulate" in ftsmc_cli("--help").stdout
+
+
+def test_bad_input_is_one_line_and_status_2(tmp_path):
+    for args in (["--set", "eta=1.5"], ["--set", "friction=viscous"], ["--set", "chii=2"], ["--run", "bogus"], ["--set", "noequals"], ["--seed", "x"]):
+        p = ftsmc_cli("simulate", *args, "--out", str(tmp_path / "x.csv"))
+        assert p.returncode == 2, (args, p.stderr)
+        assert "Traceback" not in p.stderr
+        assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+        assert p.stderr.startswith("ftsmc: error: ")
+
+
+def test_diverged_run_exits_1(tmp_path):
+    p = ftsmc_cli("simulate", "--controller", "pid", "--set", "kp=-10000", "--out", str(tmp_path / "x.csv"))
+    assert p.returncode == 1 and "diverged" in p.stdout
+
+
+def test_reproduce_writes_figures_metrics_and_report(tmp_path):
+    out = tmp_path / "paper"
+    p = ftsmc_cli("reproduce", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    files = set(os.listdir(out))
+    pngs = sorted(f for f in files if f.endswith(".png"))
+    assert [f[:5] for f in pngs] == ["fig02", "fig03", "fig04", "fig05", "fig06", "fig07", "fig09", "fig10"]
+    assert {"metrics.csv", "report.md"} <= files
+    report = (out / "report.md").read_text()
+    for claim in ("Fig. 2", "Fig. 3", "Fig. 5", "Fig. 6", "Theorem 1", "Fig. 10", "h/2", "accel=model", "phi_sdot=sigma", "chi=10"):
+        assert claim in report
+    with open(out / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    base = {(r["run"], r["controller"]): r for r in rows if r["variant"] == "defaults"}
+    assert len(base) == 8
+    api = ftsmc.simulate("noisy", "pid", seed=0)
+    assert float(base[("noisy", "pid")]["rms_e1"]) == api.metrics["rms_e1"]
