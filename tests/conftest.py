@@ -13,3 +13,14 @@ def exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x
         c1=c1, c2=c2, lam=lam, mu=mu, eta=eta, kappa=kappa, gamma=gamma, chi=chi,
         h=h, t_end=t_end, x1_0=x1_0, x2_0=x2_0,
     )
+
+
+# CI runs the property tests on a fixed set of examples (so a landing never hinges on
+# a lucky draw); a developer's run explores new ones each time.
+import os
+
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True, print_blob=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")

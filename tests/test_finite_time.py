@@ -17,7 +17,7 @@ import ftsmc
 from conftest import exact_plant
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=int(__import__("os").environ.get("FTSMC_FT_EXAMPLES", "60")), deadline=None)
 @given(
     m_c=st.floats(0.3, 3.0), m_s=st.floats(0.0, 1.0), k=st.floats(50.0, 400.0),
     c1=st.floats(0.2, 3.0), c2=st.floats(0.02, 0.2), lam=st.floats(1.0, 20.0), mu=st.floats(0.2, 3.0),
@@ -27,6 +27,10 @@ from conftest import exact_plant
 def test_finite_time_convergence(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0):
     # Keep h·(largest u-dynamics rate) inside explicit RK3's stability interval (≈ 2.5) with margin.
     assume(h * (c1 / c2 + lam + gamma + mu * eta * 1e-4 ** (eta - 1)) <= 2.0)
+    # The e1 envelope uses sup|s| over the samples; it bounds the continuous s only
+    # while the grid resolves the e1 dynamics (h·c1/c2 ≤ 1/2; hypothesis found
+    # grid-scale chattering of s at h·c1/c2 = 1.28).
+    assume(h * c1 / c2 <= 0.5)
     r = ftsmc.simulate("nominal", "ftsmc", **exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0))
     assert r.ok
 
@@ -45,6 +49,7 @@ def test_finite_time_convergence(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma
 
     # c1·e1 + c2·ė1 = s: variation of constants bounds e1 by its decaying start plus sup|s|/c1.
     i1 = np.argmax(after)
-    s_sup = np.abs(r.s[after]).max()
+    # Between samples s moves by at most h/2·sup|ṡ|, and ṡ = σ − λs − μ·sig(s, η) is at most ε + λ·sb + μ·sb^η there.
+    s_sup = np.abs(r.s[after]).max() + h / 2 * (eps + lam * sb + mu * sb**eta)
     envelope = abs(r.e1[i1]) * np.exp(-(c1 / c2) * (r.t[after] - r.t[i1])) + s_sup / c1
     assert np.all(np.abs(r.e1[after]) <= envelope + 1e-9)

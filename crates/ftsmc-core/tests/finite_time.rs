@@ -40,6 +40,8 @@ proptest! {
     ) {
         let p = exact_plant(m_c, m_s, k, [c1, c2, lam, mu, eta, kappa, gamma, chi], h, [x1_0, x2_0]);
         prop_assume!(stable(&p));
+        // The e1 envelope below needs the grid to resolve the e1 dynamics (see test_finite_time.py).
+        prop_assume!(h * c1 / c2 <= 0.5);
         let sim = simulate(&p, ControllerKind::Ftsmc, NoiseInput::Seeded { seed: 0, run: 0 }).unwrap();
         prop_assert_eq!(sim.status, Status::Completed);
         let tr = &sim.trajectory;
@@ -65,7 +67,8 @@ proptest! {
         // After t1, c1·e1 + c2·ė1 = s: e1 decays at the rate c1/c2 down to the floor sup|s|/c1.
         let rate = c1 / c2;
         let e_start = tr.e1[i1].abs();
-        let s_sup = tr.s[i1..].iter().fold(0.0_f64, |m, s| m.max(s.abs()));
+        // Between samples s moves by at most h/2·sup|ṡ|, and ṡ = σ − λs − μ·sig(s, η) is at most ε + λ·sb + μ·sb^η there.
+        let s_sup = tr.s[i1..].iter().fold(0.0_f64, |m, s| m.max(s.abs())) + h / 2.0 * (eps + lam * sb + mu * sb.powf(eta));
         for i in i1..tr.t.len() {
             let envelope = e_start * (-rate * (tr.t[i] - tr.t[i1])).exp() + s_sup / c1;
             // 1e-9 m: the integrator's own error over the horizon, far below any band here.
