@@ -44,6 +44,14 @@ pub enum Error {
         /// What was given.
         got: String,
     },
+    /// A sweep spec that cannot run: a malformed field, a bad count or an impossible axis.
+    #[error("sweep spec `{field}` is invalid: {reason}")]
+    Spec {
+        /// The field of the spec (e.g. `samples`, `axes[2] (m_c)`, `toml`).
+        field: String,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
     /// An explicit noise array with too few samples or a non-finite entry.
     #[error("parameter `noise` is invalid: {reason}")]
     Noise {
@@ -60,6 +68,7 @@ impl Error {
             | Error::UnknownParameter { name, .. }
             | Error::UnknownChoice { name, .. }
             | Error::WrongType { name, .. } => name,
+            Error::Spec { field, .. } => field,
             Error::Noise { .. } => "noise",
         }
     }

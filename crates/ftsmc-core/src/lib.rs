@@ -12,6 +12,7 @@
 //! - [`controller`]: the FTSMC (eqs. 6–8) and the PID behind [`controller::ControlLaw`];
 //! - [`integrator`]: fixed-step Bogacki–Shampine RK3;
 //! - [`simulate`]: one closed-loop run, [`metrics`] accumulated as it goes;
+//! - [`sweep`]: parameter sweeps, deterministic per run, in parallel with rayon;
 //! - [`theory`]: the finite-time bounds of Lemma 1;
 //! - [`params`]: the one vocabulary of parameters and the paper's four runs.
 
@@ -29,6 +30,7 @@ pub mod params;
 pub mod plant;
 pub mod reference;
 pub mod simulate;
+pub mod sweep;
 pub mod theory;
 
 pub use error::Error;

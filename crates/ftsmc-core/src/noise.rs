@@ -21,6 +21,20 @@ pub fn sample_index(t: f64, period: f64) -> usize {
     (t / period + 1e-9).floor().max(0.0) as usize
 }
 
+/// The ChaCha8 generator keyed by `(seed, index, tag)`, on stream `channel`.
+///
+/// Distinct keys give independent streams (ChaCha is a pseudo-random function of its key),
+/// so no two (seed, index, tag, channel) share numbers, whatever order they are used in.
+pub fn keyed_rng(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> ChaCha8Rng {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&index.to_le_bytes());
+    key[16..24].copy_from_slice(&tag);
+    let mut rng = ChaCha8Rng::from_seed(key);
+    rng.set_stream(channel);
+    rng
+}
+
 /// One independent stream of standard normal numbers, keyed by (seed, run, channel).
 #[derive(Debug, Clone)]
 pub struct NormalStream {
@@ -30,20 +44,28 @@ pub struct NormalStream {
 impl NormalStream {
     /// The stream of channel `channel` of run `run` under `seed`.
     pub fn new(seed: u64, run: u64, channel: u64) -> Self {
-        let mut key = [0u8; 32];
-        key[..8].copy_from_slice(&seed.to_le_bytes());
-        key[8..16].copy_from_slice(&run.to_le_bytes());
-        key[16..24].copy_from_slice(b"ftsmc-n1");
-        let mut rng = ChaCha8Rng::from_seed(key);
-        rng.set_stream(channel);
-        NormalStream { rng }
+        NormalStream { rng: keyed_rng(seed, run, *b"ftsmc-n1", channel) }
+    }
+
+    /// A stream keyed like [`NormalStream::new`] but under another domain `tag`.
+    pub fn with_tag(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> Self {
+        NormalStream { rng: keyed_rng(seed, index, tag, channel) }
+    }
+
+    /// The next uniform number in [0, 1) (53 random bits).
+    pub fn next_uniform(&mut self) -> f64 {
+        (self.rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// The next raw 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.rng.next_u64()
     }
 
     /// The next N(0,1) number (Box–Muller on two 53-bit uniforms; libm's log and cos).
     pub fn next_normal(&mut self) -> f64 {
-        const SCALE: f64 = 1.0 / (1u64 << 53) as f64;
-        let u1 = 1.0 - (self.rng.next_u64() >> 11) as f64 * SCALE; // (0, 1]
-        let u2 = (self.rng.next_u64() >> 11) as f64 * SCALE; // [0, 1)
+        let u1 = 1.0 - self.next_uniform(); // (0, 1]
+        let u2 = self.next_uniform(); // [0, 1)
         libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(core::f64::consts::TAU * u2)
     }
 }

@@ -1,0 +1,578 @@
+//! Monte-Carlo and grid sweeps: a base configuration (a paper run plus
+//! overrides), parameter axes, the controllers to compare on the same samples,
+//! and the number of noise seeds per sample point.
+//!
+//! Runs are numbered `i = 0 .. n_runs`. With `C` controllers and `K` noise seeds,
+//! run `i` is controller `i % C` of *sample* `j = i / C`; sample `j` is noise seed
+//! `k = j % K` of *point* `p = j / K`; point `p` is grid cell `p / N` and random
+//! draw `n = p % N` of the `N = samples` draws of the random and low-discrepancy
+//! axes (the grid's first axis varies slowest). The noise of run `i` is keyed by
+//! (sweep seed, j) — both controllers of a sample see the same noise — and the
+//! draw `n` of a random axis by (sweep seed, n, axis) — every grid cell sees the
+//! same draws. So every row is a pure function of (spec, i): bit-identical for
+//! any thread count, any chunking, any machine.
+
+pub mod sampling;
+
+use std::collections::BTreeMap;
+
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use crate::error::Error;
+use crate::metrics::Metrics;
+use crate::params::{ControllerKind, Kind, PaperRun, Params, Value, VOCABULARY};
+use crate::simulate::{run_with, NoiseInput, Status};
+
+/// Largest number of runs a sweep may have.
+pub const MAX_RUNS: u64 = 1 << 40;
+
+/// A value in a spec: a number or a choice's name.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum SpecValue {
+    /// A number.
+    Number(f64),
+    /// A choice's name.
+    Text(String),
+}
+
+impl SpecValue {
+    fn to_value(&self) -> Value {
+        match self {
+            SpecValue::Number(x) => Value::Real(*x),
+            SpecValue::Text(s) => Value::Choice(s.clone()),
+        }
+    }
+}
+
+/// One axis as written in a spec: its parameter and exactly one kind.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSpec {
+    /// The parameter, by its vocabulary name.
+    pub name: String,
+    /// Grid: the listed values (numbers, or option names of a choice).
+    pub values: Option<Vec<SpecValue>>,
+    /// Grid: `[start, stop, num]`, evenly spaced, both ends included.
+    pub linspace: Option<(f64, f64, f64)>,
+    /// Grid: `[start, stop, num]`, geometrically spaced, both ends included (start, stop > 0).
+    pub logspace: Option<(f64, f64, f64)>,
+    /// Random: uniform on `[low, high)`.
+    pub uniform: Option<(f64, f64)>,
+    /// Random: log-uniform on `[low, high)` (low > 0).
+    pub loguniform: Option<(f64, f64)>,
+    /// Random: normal `[mean, std, low, high]`, truncated to `[low, high]`.
+    pub normal: Option<(f64, f64, f64, f64)>,
+    /// Low-discrepancy: one dimension of a Latin hypercube over `[low, high)`.
+    pub lhs: Option<(f64, f64)>,
+    /// Low-discrepancy: one dimension of an Owen-scrambled Sobol sequence over `[low, high)`.
+    pub sobol: Option<(f64, f64)>,
+}
+
+fn default_run() -> String {
+    "nominal".into()
+}
+fn default_controllers() -> Vec<String> {
+    vec!["ftsmc".into(), "pid".into()]
+}
+fn one() -> u64 {
+    1
+}
+
+/// A sweep as written in TOML or given as a dict (see the README's "Sweeps").
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    /// The paper run the base configuration starts from.
+    #[serde(default = "default_run")]
+    pub run: String,
+    /// Overrides of the base configuration.
+    #[serde(default)]
+    pub set: BTreeMap<String, SpecValue>,
+    /// The controllers compared on every sample.
+    #[serde(default = "default_controllers")]
+    pub controllers: Vec<String>,
+    /// Noise seeds per sample point.
+    #[serde(default = "one")]
+    pub seeds: u64,
+    /// Number of draws of the random and low-discrepancy axes.
+    #[serde(default)]
+    pub samples: Option<u64>,
+    /// The sweep's seed.
+    #[serde(default)]
+    pub seed: u64,
+    /// The axes, in order.
+    #[serde(default)]
+    pub axes: Vec<AxisSpec>,
+}
+
+/// A validated axis.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Axis {
+    /// Grid of numbers.
+    Grid(Vec<f64>),
+    /// Grid of a choice's options.
+    Choices(Vec<String>),
+    /// Uniform on [low, high).
+    Uniform(f64, f64),
+    /// Log-uniform on [low, high).
+    LogUniform(f64, f64),
+    /// Normal (mean, std) truncated to [low, high].
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation.
+        std: f64,
+        /// Lower bound.
+        low: f64,
+        /// Upper bound.
+        high: f64,
+    },
+    /// Latin hypercube over [low, high).
+    Lhs(f64, f64),
+    /// Scrambled Sobol over [low, high), with its Sobol dimension.
+    Sobol(f64, f64, usize),
+}
+
+/// The value of an axis in one run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AxisValue {
+    /// A number.
+    Real(f64),
+    /// A choice.
+    Choice(String),
+}
+
+/// A checked, ready-to-run sweep.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    /// The spec it came from.
+    pub spec: SweepSpec,
+    /// The base configuration: the run plus overrides.
+    pub base: Params,
+    /// Axis names, in order.
+    pub names: Vec<String>,
+    /// The axes.
+    pub axes: Vec<Axis>,
+    /// The controllers.
+    pub controllers: Vec<ControllerKind>,
+    /// Grid cells.
+    pub grid_size: u64,
+    /// Draws of the random axes (1 when there are none).
+    pub draws: u64,
+    /// Sample points: grid cells × draws.
+    pub n_points: u64,
+    /// Runs: points × seeds × controllers.
+    pub n_runs: u64,
+}
+
+/// How a sweep run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RunStatus {
+    /// Reached t_end.
+    Completed,
+    /// Stopped being finite at `t`.
+    Diverged(f64),
+    /// Its parameters failed a check that ties parameters together.
+    Invalid,
+}
+
+/// One row of a sweep's result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Run index i.
+    pub index: u64,
+    /// Sample point p.
+    pub point: u64,
+    /// Noise seed k of the point.
+    pub noise_seed: u64,
+    /// The controller.
+    pub controller: ControllerKind,
+    /// The axes' values.
+    pub values: Vec<AxisValue>,
+    /// How the run ended.
+    pub status: RunStatus,
+    /// Metrics (NaN when invalid).
+    pub metrics: [f64; 25],
+    /// Why the run was invalid (empty otherwise).
+    pub message: String,
+}
+
+/// What one run of a sweep is: its full parameters, controller and noise key.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// Parameters after base, overrides and axis values (not yet validated).
+    pub params: Params,
+    /// The controller.
+    pub controller: ControllerKind,
+    /// The noise key j (the sample index).
+    pub noise_key: u64,
+    /// Point index p.
+    pub point: u64,
+    /// Noise seed k.
+    pub noise_seed: u64,
+    /// The axis values.
+    pub values: Vec<AxisValue>,
+}
+
+fn spec_error(field: impl Into<String>, reason: impl Into<String>) -> Error {
+    Error::Spec { field: field.into(), reason: reason.into() }
+}
+
+fn grid_count(field: &str, num: f64) -> Result<usize, Error> {
+    if !(num.is_finite() && num >= 1.0 && num.fract() == 0.0 && num <= 1e7) {
+        return Err(spec_error(field, format!("num = {num}: a whole number from 1 to 1e7")));
+    }
+    Ok(num as usize)
+}
+
+impl Sweep {
+    /// Parse a TOML sweep spec and check it.
+    pub fn from_toml(text: &str) -> Result<Sweep, Error> {
+        let spec: SweepSpec = toml::from_str(text).map_err(|e| spec_error("toml", e.to_string()))?;
+        Sweep::new(spec)
+    }
+
+    /// Parse a JSON sweep spec (a dict from Python) and check it.
+    pub fn from_json(text: &str) -> Result<Sweep, Error> {
+        let spec: SweepSpec = serde_json::from_str(text).map_err(|e| spec_error("spec", e.to_string()))?;
+        Sweep::new(spec)
+    }
+
+    /// Check a spec: names, ranges, counts; refuses absurd sizes before anything runs.
+    pub fn new(spec: SweepSpec) -> Result<Sweep, Error> {
+        let mut base = PaperRun::parse("run", &spec.run)?.params();
+        for (name, v) in &spec.set {
+            base.set(name, v.to_value())?;
+        }
+        base.validate()?;
+        if spec.controllers.is_empty() {
+            return Err(spec_error("controllers", "at least one of ftsmc, pid"));
+        }
+        let controllers = spec
+            .controllers
+            .iter()
+            .map(|c| ControllerKind::parse("controllers", c))
+            .collect::<Result<Vec<_>, _>>()?;
+        if spec.seeds == 0 || spec.seeds > 1 << 20 {
+            return Err(spec_error("seeds", format!("{}: from 1 to 2^20", spec.seeds)));
+        }
+        let mut names = Vec::new();
+        let mut axes = Vec::new();
+        let mut random = false;
+        let mut sobol_dims = 0usize;
+        let mut grid_size: u64 = 1;
+        for (a, ax) in spec.axes.iter().enumerate() {
+            let field = format!("axes[{a}] ({})", ax.name);
+            let spec_of = VOCABULARY
+                .iter()
+                .find(|p| p.name == ax.name)
+                .ok_or_else(|| Error::UnknownParameter {
+                    name: ax.name.clone(),
+                    known: VOCABULARY.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
+                })?;
+            if names.contains(&ax.name) {
+                return Err(spec_error(field, "the parameter has two axes"));
+            }
+            let kinds = [
+                ax.values.is_some(),
+                ax.linspace.is_some(),
+                ax.logspace.is_some(),
+                ax.uniform.is_some(),
+                ax.loguniform.is_some(),
+                ax.normal.is_some(),
+                ax.lhs.is_some(),
+                ax.sobol.is_some(),
+            ];
+            if kinds.iter().filter(|k| **k).count() != 1 {
+                return Err(spec_error(field, "exactly one of values, linspace, logspace, uniform, loguniform, normal, lhs, sobol"));
+            }
+            let is_choice = matches!(spec_of.kind, Kind::Choice(_));
+            if is_choice && ax.values.is_none() {
+                return Err(spec_error(field, "a choice parameter takes a `values` axis of option names"));
+            }
+            let check_range = |lo: f64, hi: f64, what: &str| -> Result<(), Error> {
+                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                    return Err(spec_error(field.clone(), format!("{what} = [{lo}, {hi}]: finite with low < high")));
+                }
+                Ok(())
+            };
+            let axis = if let Some(vals) = &ax.values {
+                if vals.is_empty() || vals.len() > 10_000_000 {
+                    return Err(spec_error(field, "values: from 1 to 1e7 entries"));
+                }
+                if is_choice {
+                    let mut opts = Vec::new();
+                    for v in vals {
+                        match v {
+                            SpecValue::Text(t) => {
+                                Params::default().set(&ax.name, Value::Choice(t.clone()))?;
+                                opts.push(t.clone());
+                            }
+                            SpecValue::Number(x) => {
+                                return Err(Error::WrongType { name: ax.name.clone(), expected: "an option name".into(), got: x.to_string() })
+                            }
+                        }
+                    }
+                    Axis::Choices(opts)
+                } else {
+                    let mut xs = Vec::new();
+                    for v in vals {
+                        match v {
+                            SpecValue::Number(x) => xs.push(*x),
+                            SpecValue::Text(t) => {
+                                return Err(Error::WrongType { name: ax.name.clone(), expected: "a number".into(), got: format!("{t:?}") })
+                            }
+                        }
+                    }
+                    Axis::Grid(xs)
+                }
+            } else if let Some((start, stop, num)) = ax.linspace {
+                let n = grid_count(&field, num)?;
+                check_range(start.min(stop), start.max(stop) + if start == stop { 1.0 } else { 0.0 }, "linspace")?;
+                Axis::Grid((0..n).map(|i| if n == 1 { start } else { start + (stop - start) * i as f64 / (n - 1) as f64 }).collect())
+            } else if let Some((start, stop, num)) = ax.logspace {
+                let n = grid_count(&field, num)?;
+                if !(start > 0.0 && stop > 0.0 && start.is_finite() && stop.is_finite()) {
+                    return Err(spec_error(field, format!("logspace = [{start}, {stop}, {num}]: start and stop finite and > 0")));
+                }
+                let (l0, l1) = (libm::log(start), libm::log(stop));
+                Axis::Grid(
+                    (0..n)
+                        .map(|i| match i {
+                            0 => start,
+                            _ if i == n - 1 => stop,
+                            _ => libm::exp(l0 + (l1 - l0) * i as f64 / (n - 1) as f64),
+                        })
+                        .collect(),
+                )
+            } else if let Some((lo, hi)) = ax.uniform {
+                check_range(lo, hi, "uniform")?;
+                Axis::Uniform(lo, hi)
+            } else if let Some((lo, hi)) = ax.loguniform {
+                check_range(lo, hi, "loguniform")?;
+                if lo <= 0.0 {
+                    return Err(spec_error(field, format!("loguniform low = {lo}: > 0")));
+                }
+                Axis::LogUniform(lo, hi)
+            } else if let Some((mean, std, lo, hi)) = ax.normal {
+                check_range(lo, hi, "normal [low, high]")?;
+                if !(mean.is_finite() && std.is_finite() && std > 0.0) {
+                    return Err(spec_error(field, format!("normal mean = {mean}, std = {std}: finite, std > 0")));
+                }
+                // Rejection sampling: refuse intervals that hold almost none of the mass.
+                let cdf = |x: f64| 0.5 * libm::erfc(-(x - mean) / (std * core::f64::consts::SQRT_2));
+                let mass = cdf(hi) - cdf(lo);
+                if mass.is_nan() || mass < 1e-3 {
+                    return Err(spec_error(field, format!("normal: [low, high] holds {mass:e} of the distribution; at least 1e-3")));
+                }
+                Axis::Normal { mean, std, low: lo, high: hi }
+            } else if let Some((lo, hi)) = ax.lhs {
+                check_range(lo, hi, "lhs")?;
+                Axis::Lhs(lo, hi)
+            } else if let Some((lo, hi)) = ax.sobol {
+                check_range(lo, hi, "sobol")?;
+                if sobol_dims >= sampling::SOBOL_MAX_DIMENSIONS {
+                    return Err(spec_error(field, format!("at most {} sobol axes", sampling::SOBOL_MAX_DIMENSIONS)));
+                }
+                sobol_dims += 1;
+                Axis::Sobol(lo, hi, sobol_dims - 1)
+            } else {
+                unreachable!("exactly one kind was checked above")
+            };
+            // Every value an axis can take must be in its parameter's range.
+            if let Kind::Real(range) = spec_of.kind {
+                let ends: Vec<f64> = match &axis {
+                    Axis::Grid(xs) => xs.clone(),
+                    Axis::Uniform(l, h) | Axis::LogUniform(l, h) | Axis::Lhs(l, h) | Axis::Sobol(l, h, _) => vec![*l, *h],
+                    Axis::Normal { low, high, .. } => vec![*low, *high],
+                    Axis::Choices(_) => vec![],
+                };
+                for x in ends {
+                    if !range.contains(x) {
+                        return Err(Error::out_of_range(&ax.name, x, format!("{} (in {field})", range.describe())));
+                    }
+                }
+            }
+            match &axis {
+                Axis::Grid(xs) => grid_size = grid_size.saturating_mul(xs.len() as u64),
+                Axis::Choices(xs) => grid_size = grid_size.saturating_mul(xs.len() as u64),
+                _ => random = true,
+            }
+            names.push(ax.name.clone());
+            axes.push(axis);
+        }
+        let draws = match (random, spec.samples) {
+            (true, Some(n)) if (1..=u32::MAX as u64).contains(&n) => n,
+            (true, Some(n)) => return Err(spec_error("samples", format!("{n}: from 1 to 2^32 - 1"))),
+            (true, None) => return Err(spec_error("samples", "required with random or low-discrepancy axes")),
+            (false, None) | (false, Some(1)) => 1,
+            (false, Some(n)) => return Err(spec_error("samples", format!("{n}: only random or low-discrepancy axes take samples"))),
+        };
+        let n_points = grid_size.saturating_mul(draws);
+        let n_runs = n_points.saturating_mul(spec.seeds).saturating_mul(controllers.len() as u64);
+        if n_runs > MAX_RUNS {
+            return Err(spec_error("samples", format!("the sweep has {n_runs} runs; at most 2^40 = {MAX_RUNS}")));
+        }
+        Ok(Sweep { spec, base, names, axes, controllers, grid_size, draws, n_points, n_runs })
+    }
+
+    /// The value of axis `a` at grid cell `g` (row-major) and draw `n`.
+    fn axis_value(&self, a: usize, grid_index: &[usize], n: u64) -> AxisValue {
+        let seed = self.spec.seed;
+        let u = || sampling::axis_stream(seed, n, a as u64).next_uniform();
+        match &self.axes[a] {
+            Axis::Grid(xs) => AxisValue::Real(xs[grid_index[a]]),
+            Axis::Choices(xs) => AxisValue::Choice(xs[grid_index[a]].clone()),
+            Axis::Uniform(l, h) => AxisValue::Real(l + (h - l) * u()),
+            Axis::LogUniform(l, h) => {
+                let (a0, a1) = (libm::log(*l), libm::log(*h));
+                AxisValue::Real(libm::exp(a0 + (a1 - a0) * u()).clamp(*l, *h))
+            }
+            Axis::Normal { mean, std, low, high } => {
+                let mut s = sampling::axis_stream(seed, n, a as u64);
+                loop {
+                    let x = mean + std * s.next_normal();
+                    if (*low..=*high).contains(&x) {
+                        break AxisValue::Real(x);
+                    }
+                }
+            }
+            Axis::Lhs(l, h) => AxisValue::Real(l + (h - l) * sampling::latin_hypercube(seed, a as u64, n, self.draws)),
+            Axis::Sobol(l, h, d) => AxisValue::Real(l + (h - l) * sampling::sobol(seed, *d, n)),
+        }
+    }
+
+    /// Run `i`'s configuration (panics if `i ≥ n_runs`; callers check).
+    pub fn config(&self, i: u64) -> RunConfig {
+        assert!(i < self.n_runs, "run index {i} out of 0..{}", self.n_runs);
+        let n_ctrl = self.controllers.len() as u64;
+        let controller = self.controllers[(i % n_ctrl) as usize];
+        let j = i / n_ctrl;
+        let k = j % self.spec.seeds;
+        let p = j / self.spec.seeds;
+        let (mut g, n) = (p / self.draws, p % self.draws);
+        // Row-major grid index over the grid axes: the first grid axis varies slowest.
+        let mut grid_index = vec![0usize; self.axes.len()];
+        for a in (0..self.axes.len()).rev() {
+            let len = match &self.axes[a] {
+                Axis::Grid(xs) => xs.len(),
+                Axis::Choices(xs) => xs.len(),
+                _ => continue,
+            } as u64;
+            grid_index[a] = (g % len) as usize;
+            g /= len;
+        }
+        let values: Vec<AxisValue> = (0..self.axes.len()).map(|a| self.axis_value(a, &grid_index, n)).collect();
+        let mut params = self.base.clone();
+        for (name, v) in self.names.iter().zip(&values) {
+            let value = match v {
+                AxisValue::Real(x) => Value::Real(*x),
+                AxisValue::Choice(s) => Value::Choice(s.clone()),
+            };
+            params.set(name, value).expect("axis values were checked against their ranges");
+        }
+        RunConfig { params, controller, noise_key: j, point: p, noise_seed: k, values }
+    }
+
+    /// Run `i` for its metrics.
+    pub fn run(&self, i: u64) -> Row {
+        let c = self.config(i);
+        let (status, metrics, message) = match run_with(&c.params, c.controller, NoiseInput::Seeded { seed: self.spec.seed, run: c.noise_key }, &mut ()) {
+            Ok((m, Status::Completed)) => (RunStatus::Completed, m.values(), String::new()),
+            Ok((m, Status::Diverged { t })) => (RunStatus::Diverged(t), m.values(), String::new()),
+            Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
+        };
+        Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message }
+    }
+
+    /// Runs `start..end` in parallel on `pool`, rows in index order.
+    pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Vec<Row> {
+        let end = end.min(self.n_runs);
+        pool.install(|| (start..end).into_par_iter().map(|i| self.run(i)).collect())
+    }
+}
+
+/// The metric names of a row's `metrics`, in order.
+pub fn metric_names() -> &'static [&'static str] {
+    &Metrics::NAMES
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SPEC: &str = r#"
+        run = "noisy_mass"
+        controllers = ["ftsmc", "pid"]
+        seeds = 2
+        samples = 3
+        seed = 7
+        [set]
+        t_end = 2.0
+        [[axes]]
+        name = "mu_s"
+        values = [0.1, 0.3]
+        [[axes]]
+        name = "m_c"
+        uniform = [0.5, 2.0]
+        [[axes]]
+        name = "friction"
+        values = ["karnopp", "sign"]
+    "#;
+
+    #[test]
+    fn counts_and_index_decomposition() {
+        let s = Sweep::from_toml(SPEC).unwrap();
+        assert_eq!((s.grid_size, s.draws, s.n_points, s.n_runs), (4, 3, 12, 48));
+        let c0 = s.config(0);
+        let c1 = s.config(1);
+        assert_eq!((c0.controller, c1.controller), (ControllerKind::Ftsmc, ControllerKind::Pid));
+        assert_eq!(c0.noise_key, c1.noise_key);
+        assert_eq!(c0.values, c1.values);
+        // Runs 2, 3 are the second noise seed of point 0: same parameters, other noise key.
+        assert_eq!(s.config(2).values, c0.values);
+        assert_eq!(s.config(2).noise_seed, 1);
+        // Point 3 (i = 12) is draw 0 of grid cell 1: same m_c draw, other friction.
+        let c12 = s.config(12);
+        assert_eq!(c12.values[1], c0.values[1]);
+        assert_eq!(c12.values[2], AxisValue::Choice("sign".into()));
+    }
+
+    #[test]
+    fn rows_do_not_depend_on_threads_or_chunks() {
+        let s = Sweep::from_toml(SPEC).unwrap();
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let a = s.run_range(0, s.n_runs, &one);
+        let mut b = s.run_range(0, 17, &two);
+        b.extend(s.run_range(17, s.n_runs, &two));
+        assert_eq!(a.len(), 48);
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.index, y.index);
+            assert_eq!(x.values, y.values);
+            assert_eq!(x.metrics.map(f64::to_bits), y.metrics.map(f64::to_bits));
+        }
+        let alone = s.run(29);
+        assert_eq!(alone.metrics.map(f64::to_bits), a[29].metrics.map(f64::to_bits));
+    }
+
+    #[test]
+    fn bad_specs_name_the_field() {
+        for (text, field) in [
+            ("samples = 2\n[[axes]]\nname = \"nope\"\nuniform = [0, 1]", "nope"),
+            ("samples = 2\n[[axes]]\nname = \"eta\"\nuniform = [0.5, 1.0]", "eta"),
+            ("[[axes]]\nname = \"m_c\"\nuniform = [1, 2]", "samples"),
+            ("seeds = 0", "seeds"),
+            ("controllers = []", "controllers"),
+            ("[[axes]]\nname = \"m_c\"\nlinspace = [1, 2, 2.5]", "axes[0] (m_c)"),
+            ("[[axes]]\nname = \"m_c\"\nvalues = [1]\nuniform = [1, 2]", "axes[0] (m_c)"),
+            ("bogus = 1", "toml"),
+            ("samples = 1099511627776\n[[axes]]\nname = \"m_c\"\nuniform = [1, 2]", "samples"),
+        ] {
+            let err = Sweep::from_toml(text).unwrap_err();
+            assert_eq!(err.parameter(), field, "{text}: {err}");
+        }
+    }
+}
