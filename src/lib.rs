@@ -3,7 +3,10 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+use std::sync::Mutex;
+
 use ftsmc_core::params::{Kind, Range};
+use ftsmc_core::sweep::{Axis, AxisValue, RunStatus, Sweep};
 use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, PaperRun, Params, Status, Value, VOCABULARY};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
@@ -23,6 +26,7 @@ fn parameter_error(py: Python<'_>, e: Error) -> PyErr {
         Error::WrongType { got, expected, .. } => (got.into_pyobject(py).unwrap().into_any().unbind(), expected.clone()),
         Error::UnknownParameter { known, .. } => (py.None(), format!("one of {known}")),
         Error::Noise { reason } => (py.None(), reason.clone()),
+        Error::Spec { reason, .. } => (py.None(), reason.clone()),
     };
     let _ = exc.setattr("parameter", e.parameter());
     let _ = exc.setattr("value", value);
@@ -75,6 +79,16 @@ fn params_dict<'py>(py: Python<'py>, p: &Params) -> PyResult<Bound<'py, PyDict>>
         }
     }
     Ok(d)
+}
+
+/// A caught panic as `SimulationError`, with where it happened.
+fn panic_error(panic: Box<dyn std::any::Any + Send>, context: &str) -> PyErr {
+    let msg = panic
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "unknown panic".into());
+    SimulationError::new_err(format!("internal error in the engine{context}: {msg}"))
 }
 
 /// `resolve_params(run, overrides) -> dict`: every parameter of the run after overrides.
@@ -143,7 +157,7 @@ fn metric_names() -> Vec<&'static str> {
 
 /// `simulate(run, controller, overrides, seed, noise) -> dict` of arrays, metrics and status.
 #[pyfunction]
-#[pyo3(signature = (run, controller, overrides=None, seed=0, noise=None))]
+#[pyo3(signature = (run, controller, overrides=None, seed=0, noise=None, noise_key=0))]
 fn simulate<'py>(
     py: Python<'py>,
     run: &str,
@@ -151,6 +165,7 @@ fn simulate<'py>(
     overrides: Option<&Bound<'py, PyDict>>,
     seed: u64,
     noise: Option<PyReadonlyArray2<'py, f64>>,
+    noise_key: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = build_params(run, overrides).map_err(|e| parameter_error(py, e))?;
     let kind = ControllerKind::parse("controller", controller).map_err(|e| parameter_error(py, e))?;
@@ -170,7 +185,7 @@ fn simulate<'py>(
     let outcome = py.detach(|| {
         catch_unwind(AssertUnwindSafe(|| {
             let input = match &given {
-                None => NoiseInput::Seeded { seed, run: 0 },
+                None => NoiseInput::Seeded { seed, run: noise_key },
                 Some(v) => NoiseInput::Given(v),
             };
             ftsmc_core::simulate(&p, kind, input)
@@ -179,14 +194,7 @@ fn simulate<'py>(
     let sim = match outcome {
         Ok(Ok(sim)) => sim,
         Ok(Err(e)) => return Err(parameter_error(py, e)),
-        Err(panic) => {
-            let msg = panic
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "unknown panic".into());
-            return Err(SimulationError::new_err(format!("internal error in the engine: {msg}")));
-        }
+        Err(panic) => return Err(panic_error(panic, "")),
     };
     let out = PyDict::new(py);
     let tr = sim.trajectory;
@@ -250,6 +258,157 @@ fn s_band(sigma_band: f64, mu: f64, eta: f64) -> f64 {
     ftsmc_core::theory::s_band(sigma_band, mu, eta)
 }
 
+/// A checked sweep, ready to run ranges of run indices (see `ftsmc.sweep`).
+#[pyclass(module = "ftsmc._core", frozen)]
+struct SweepEngine {
+    sweep: Sweep,
+    pool: Mutex<Option<(usize, std::sync::Arc<rayon::ThreadPool>)>>,
+}
+
+impl SweepEngine {
+    fn pool(&self, threads: usize) -> PyResult<std::sync::Arc<rayon::ThreadPool>> {
+        let mut guard = self.pool.lock().map_err(|_| SimulationError::new_err("thread pool lock poisoned"))?;
+        if let Some((n, pool)) = guard.as_ref() {
+            if *n == threads {
+                return Ok(pool.clone());
+            }
+        }
+        let pool = std::sync::Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| SimulationError::new_err(format!("cannot start {threads} threads: {e}")))?,
+        );
+        *guard = Some((threads, pool.clone()));
+        Ok(pool)
+    }
+}
+
+#[pymethods]
+impl SweepEngine {
+    /// `SweepEngine.from_json(text)`: a spec given as JSON (a dict from Python).
+    #[staticmethod]
+    fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let sweep = Sweep::from_json(text).map_err(|e| parameter_error(py, e))?;
+        Ok(SweepEngine { sweep, pool: Mutex::new(None) })
+    }
+
+    /// `SweepEngine.from_toml(text)`: a spec in the TOML format.
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let sweep = Sweep::from_toml(text).map_err(|e| parameter_error(py, e))?;
+        Ok(SweepEngine { sweep, pool: Mutex::new(None) })
+    }
+
+    /// Number of runs.
+    #[getter]
+    fn n_runs(&self) -> u64 {
+        self.sweep.n_runs
+    }
+
+    /// Number of sample points.
+    #[getter]
+    fn n_points(&self) -> u64 {
+        self.sweep.n_points
+    }
+
+    /// Axis names, in order.
+    #[getter]
+    fn axis_names(&self) -> Vec<String> {
+        self.sweep.names.clone()
+    }
+
+    /// For each axis, the option names of a choice axis, or None for a numeric one.
+    #[getter]
+    fn axis_options(&self) -> Vec<Option<Vec<String>>> {
+        self.sweep.axes.iter().map(|a| if let Axis::Choices(o) = a { Some(o.clone()) } else { None }).collect()
+    }
+
+    /// Controller names, in the order of their codes.
+    #[getter]
+    fn controllers(&self) -> Vec<&'static str> {
+        self.sweep.controllers.iter().map(|c| c.name()).collect()
+    }
+
+    /// The sweep's seed.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.sweep.spec.seed
+    }
+
+    /// The base paper run.
+    #[getter]
+    fn run(&self) -> String {
+        self.sweep.spec.run.clone()
+    }
+
+    /// `config(i) -> (params, controller, noise_key)`: what run i is.
+    fn config<'py>(&self, py: Python<'py>, i: u64) -> PyResult<(Bound<'py, PyDict>, &'static str, u64)> {
+        if i >= self.sweep.n_runs {
+            return Err(parameter_error(py, Error::out_of_range("index", i as f64, format!("0 <= index < {}", self.sweep.n_runs))));
+        }
+        let c = self.sweep.config(i);
+        Ok((params_dict(py, &c.params)?, c.controller.name(), c.noise_key))
+    }
+
+    /// `run_range(start, end, threads) -> dict` of numpy columns for runs start..end.
+    fn run_range<'py>(&self, py: Python<'py>, start: u64, end: u64, threads: usize) -> PyResult<Bound<'py, PyDict>> {
+        let end = end.min(self.sweep.n_runs);
+        if start > end {
+            return Err(parameter_error(py, Error::out_of_range("start", start as f64, format!("0 <= start <= {end}"))));
+        }
+        if threads == 0 {
+            return Err(parameter_error(py, Error::out_of_range("threads", 0.0, "an integer >= 1")));
+        }
+        let pool = self.pool(threads)?;
+        let sweep = &self.sweep;
+        let rows = py
+            .detach(|| catch_unwind(AssertUnwindSafe(|| sweep.run_range(start, end, &pool))))
+            .map_err(|p| panic_error(p, &format!(" (runs {start}..{end})")))?;
+        let n = rows.len();
+        let out = PyDict::new(py);
+        out.set_item("index", PyArray1::from_vec(py, rows.iter().map(|r| r.index).collect()))?;
+        out.set_item("point", PyArray1::from_vec(py, rows.iter().map(|r| r.point).collect()))?;
+        out.set_item("noise_seed", PyArray1::from_vec(py, rows.iter().map(|r| r.noise_seed).collect()))?;
+        let code = |c| self.sweep.controllers.iter().position(|k| *k == c).unwrap_or(0) as u8;
+        out.set_item("controller", PyArray1::from_vec(py, rows.iter().map(|r| code(r.controller)).collect()))?;
+        for (a, (name, axis)) in self.sweep.names.iter().zip(&self.sweep.axes).enumerate() {
+            match axis {
+                Axis::Choices(options) => {
+                    let codes: Vec<u8> = rows
+                        .iter()
+                        .map(|r| match &r.values[a] {
+                            AxisValue::Choice(s) => options.iter().position(|o| o == s).unwrap_or(0) as u8,
+                            AxisValue::Real(_) => 0,
+                        })
+                        .collect();
+                    out.set_item(name, PyArray1::from_vec(py, codes))?;
+                }
+                _ => {
+                    let xs: Vec<f64> = rows.iter().map(|r| if let AxisValue::Real(x) = r.values[a] { x } else { f64::NAN }).collect();
+                    out.set_item(name, PyArray1::from_vec(py, xs))?;
+                }
+            }
+        }
+        let status: Vec<u8> = rows.iter().map(|r| match r.status { RunStatus::Completed => 0, RunStatus::Diverged(_) => 1, RunStatus::Invalid => 2 }).collect();
+        let t_div: Vec<f64> = rows.iter().map(|r| if let RunStatus::Diverged(t) = r.status { t } else { f64::NAN }).collect();
+        out.set_item("status", PyArray1::from_vec(py, status))?;
+        out.set_item("t_diverged", PyArray1::from_vec(py, t_div))?;
+        let metrics = PyDict::new(py);
+        for (m, name) in Metrics::NAMES.iter().enumerate() {
+            metrics.set_item(*name, PyArray1::from_vec(py, rows.iter().map(|r| r.metrics[m]).collect::<Vec<f64>>()))?;
+        }
+        out.set_item("metrics", metrics)?;
+        let messages = PyDict::new(py);
+        for (k, r) in rows.iter().enumerate().filter(|(_, r)| !r.message.is_empty()) {
+            messages.set_item(k, &r.message)?;
+        }
+        out.set_item("messages", messages)?;
+        out.set_item("rows", n)?;
+        Ok(out)
+    }
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
@@ -263,6 +422,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(t_s, m)?)?;
     m.add_function(wrap_pyfunction!(sigma_band, m)?)?;
     m.add_function(wrap_pyfunction!(s_band, m)?)?;
+    m.add_class::<SweepEngine>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -22,6 +22,7 @@ from ftsmc.simulation import (
     resolve_params,
     simulate,
 )
+from ftsmc.sweep import SweepSpec, rerun, sweep
 from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
 from ftsmc._core import __version__
 
@@ -33,16 +34,19 @@ __all__ = [
     "ParameterError",
     "SimulationError",
     "SimulationResult",
+    "SweepSpec",
     "__version__",
     "chi_requirement",
     "finite_time_bounds",
     "metric_names",
     "noise_samples",
     "parameters",
+    "rerun",
     "resolve_params",
     "s_band",
     "sigma_band",
     "simulate",
+    "sweep",
     "t_s",
     "t_sigma",
 ]

@@ -78,6 +78,30 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--out", required=True, help="directory to write into (created if missing)")
     rep.add_argument("--seed", type=str, default="0", help="seed of the measurement-noise stream (default 0)")
+
+    sw = sub.add_parser(
+        "sweep",
+        help="run a parameter sweep from a TOML file into Parquet",
+        description="Run every run of the sweep in CONFIG (TOML; see the README, 'Sweeps') and write one row per run to Parquet. An interrupted sweep resumes when run again with the same CONFIG and --out.",
+        epilog=_parameter_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sw.add_argument("config", help="the sweep's TOML file")
+    sw.add_argument("--out", required=True, help="Parquet file to write")
+    sw.add_argument("--threads", type=int, default=None, help="worker threads (default: every core); results do not depend on it")
+    sw.add_argument("--scheduler", default=None, help="address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sw.add_argument("--fresh", action="store_true", help="discard an unfinished sweep at --out instead of resuming it")
+
+    sm = sub.add_parser(
+        "summarize",
+        help="quantiles of a sweep's metrics per controller; threshold shares; failure maps",
+        description="Print each metric's quantiles (5, 25, 50, 75, 95 %) per controller, and the share of completed runs meeting each --threshold.",
+    )
+    sm.add_argument("results", help="Parquet file written by `ftsmc sweep`")
+    sm.add_argument("--threshold", action="append", default=[], metavar="METRIC<=VALUE", help="e.g. max_abs_e1_post<=0.001 (repeatable; <, <=, >, >=)")
+    sm.add_argument("--map", nargs=3, metavar=("X", "Y", "METRIC"), help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG")
+    sm.add_argument("--png", default="map.png", help="file for --map (default map.png)")
     return parser
 
 
@@ -95,12 +119,48 @@ def main(argv: Sequence[str] | None = None) -> int:
             from ftsmc.reproduce import reproduce
 
             reproduce(args.out, seed=_seed(args.seed))
+        elif args.command == "sweep":
+            return _sweep(args)
+        elif args.command == "summarize":
+            from ftsmc.summarize import failure_map, parse_threshold, read_rows, summary_text
+
+            thresholds = [parse_threshold(t) for t in args.threshold]
+            df = read_rows(args.results)
+            print(summary_text(df, thresholds))
+            if args.map:
+                failure_map(df, *args.map, args.png, thresholds[0] if thresholds else None)
+                print(f"wrote {args.png}")
     except ParameterError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    import time
+
+    from ftsmc.sweep import SweepSpec, sweep
+
+    spec = SweepSpec.from_toml(args.config)
+    client = None
+    if args.scheduler:
+        from dask.distributed import Client
+
+        client = Client(args.scheduler)
+    started = time.perf_counter()
+    try:
+        sweep(spec, threads=args.threads, out=args.out, client=client, progress=False if args.no_progress else None, resume=not args.fresh)
+    except KeyboardInterrupt:
+        print("ftsmc: interrupted; run the same command again to resume", file=sys.stderr)
+        return 130
+    finally:
+        if client is not None:
+            client.close()
+    took = time.perf_counter() - started
+    print(f"{spec.n_runs} runs in {took:.1f} s ({spec.n_runs / took:,.0f} runs/s); wrote {args.out}")
     return 0
 
 

@@ -205,7 +205,12 @@ def simulate(
         raise parameter_error("run", run, "one of " + ", ".join(PAPER_RUNS))
     if not isinstance(controller, str):
         raise parameter_error("controller", controller, "one of " + ", ".join(CONTROLLERS))
-    out = _core.simulate(run, controller, dict(params), seed, arr)
+    return _simulate(run, controller, dict(params), seed, arr, 0)
+
+
+def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, noise_key: int) -> SimulationResult:
+    """Run the engine and wrap its output (``noise_key`` selects a sweep sample's noise stream)."""
+    out = _core.simulate(run, controller, params, seed, noise, noise_key)
     return SimulationResult(
         t=out["t"],
         x1=out["x1"],
