@@ -22,7 +22,7 @@ from ftsmc.simulation import (
     resolve_params,
     simulate,
 )
-from ftsmc.sweep import SweepSpec, rerun, sweep
+from ftsmc.sweeps import SweepSpec, rerun, sweep
 from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
 from ftsmc._core import __version__
 

@@ -142,7 +142,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     import time
 
-    from ftsmc.sweep import SweepSpec, sweep
+    from ftsmc.sweeps import SweepSpec, sweep
 
     spec = SweepSpec.from_toml(args.config)
     client = None

@@ -23,7 +23,7 @@ def _engine(spec_json: str) -> Any:
 
 def run_chunk(spec_json: str, start: int, end: int, threads: int = 1) -> Any:
     """Run runs ``start..end`` of the sweep and return them as a ``pyarrow.RecordBatch``."""
-    from ftsmc.sweep import _columns, _to_arrow
+    from ftsmc.sweeps import _columns, _to_arrow
 
     engine = _engine(spec_json)
     table = _to_arrow(_columns(engine, engine.run_range(start, end, threads)))

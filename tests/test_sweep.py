@@ -1,0 +1,250 @@
+"""Sweeps: determinism across threads and chunks, rerun, outputs, Parquet resume, Ctrl-C, Dask."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import ftsmc
+from ftsmc import sweeps as sweep_module
+
+SPEC = {
+    "run": "noisy_mass",
+    "controllers": ["ftsmc", "pid"],
+    "seeds": 2,
+    "samples": 6,
+    "seed": 3,
+    "set": {"t_end": 4.0},
+    "axes": [
+        {"name": "mu_s", "values": [0.1, 0.3]},
+        {"name": "m_c", "lhs": [0.6, 1.2]},
+        {"name": "d_amp", "sobol": [0.0, 8.0]},
+        {"name": "k", "loguniform": [100.0, 300.0]},
+        {"name": "friction", "values": ["karnopp", "sign"]},
+    ],
+}
+N_RUNS = 2 * 2 * 6 * 2 * 2
+
+
+def frames_equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    assert list(a.columns) == list(b.columns)
+    pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True), check_exact=True)
+
+
+def test_rows_columns_and_counts():
+    df = ftsmc.sweep(SPEC, threads=2)
+    assert len(df) == N_RUNS and list(df["index"]) == list(range(N_RUNS))
+    assert list(df.columns[:9]) == ["index", "point", "noise_seed", "controller", "mu_s", "m_c", "d_amp", "k", "friction"]
+    assert set(ftsmc.metric_names()) <= set(df.columns)
+    assert set(df["controller"]) == {"ftsmc", "pid"} and set(df["friction"]) == {"karnopp", "sign"}
+    assert (df["status"] == "completed").all()
+    assert df["m_c"].between(0.6, 1.2).all() and df["k"].between(100, 300).all()
+    # Both controllers of a sample see the same parameters; a point's seeds share them too.
+    pairs = df.groupby(["point", "noise_seed"])
+    assert (pairs["m_c"].nunique() == 1).all() and (df.groupby("point")["d_amp"].nunique() == 1).all()
+
+
+def test_same_rows_whatever_threads_and_chunks():
+    base = ftsmc.sweep(SPEC, threads=1)
+    for threads, chunk in [(2, None), (2, 5), (1, 1), (3, 17)]:
+        frames_equal(base, ftsmc.sweep(SPEC, threads=threads, chunk_size=chunk))
+
+
+def test_spec_forms_and_outputs_agree(tmp_path):
+    toml = tmp_path / "s.toml"
+    toml.write_text(
+        textwrap.dedent(
+            """
+            run = "noisy_mass"
+            controllers = ["ftsmc", "pid"]
+            seeds = 2
+            samples = 6
+            seed = 3
+            [set]
+            t_end = 4.0
+            [[axes]]
+            name = "mu_s"
+            values = [0.1, 0.3]
+            [[axes]]
+            name = "m_c"
+            lhs = [0.6, 1.2]
+            [[axes]]
+            name = "d_amp"
+            sobol = [0.0, 8.0]
+            [[axes]]
+            name = "k"
+            loguniform = [100.0, 300.0]
+            [[axes]]
+            name = "friction"
+            values = ["karnopp", "sign"]
+            """
+        )
+    )
+    base = ftsmc.sweep(SPEC)
+    frames_equal(base, ftsmc.sweep(ftsmc.SweepSpec(SPEC)))
+    frames_equal(base, ftsmc.sweep(ftsmc.SweepSpec.from_toml(toml)))
+    frames_equal(base, ftsmc.sweep(str(toml)))
+    table = ftsmc.sweep(SPEC, output="arrow")
+    frames_equal(base, table.to_pandas())
+    cols = ftsmc.sweep(SPEC, output="numpy")
+    np.testing.assert_array_equal(cols["rms_e1"], base["rms_e1"].to_numpy())
+
+
+def test_rerun_gives_the_row_bit_for_bit():
+    df = ftsmc.sweep(SPEC)
+    for i in (0, 7, 33, N_RUNS - 1):
+        r = ftsmc.rerun(SPEC, i)
+        assert r.controller == df.loc[i, "controller"]
+        for name in ftsmc.metric_names():
+            a, b = r.metrics[name], df.loc[i, name]
+            assert (np.isnan(a) and np.isnan(b)) or a == b, (i, name)
+        assert r.params["m_c"] == df.loc[i, "m_c"] and r.params["friction"] == df.loc[i, "friction"]
+    with pytest.raises(ftsmc.ParameterError, match="index"):
+        ftsmc.rerun(SPEC, N_RUNS)
+
+
+def test_parquet_output_equals_memory_and_resumes(tmp_path, monkeypatch):
+    base = ftsmc.sweep(SPEC)
+    out = tmp_path / "r.parquet"
+    assert ftsmc.sweep(SPEC, out=out, chunk_size=7) == out
+    frames_equal(base, pd.read_parquet(out))
+
+    # Interrupt after three chunks, then resume: same rows as the uninterrupted sweep.
+    out2 = tmp_path / "r2.parquet"
+    real_write = sweep_module._Parts.write
+    calls = {"n": 0}
+
+    def failing_write(self, a, b, table):
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        calls["n"] += 1
+        real_write(self, a, b, table)
+
+    monkeypatch.setattr(sweep_module._Parts, "write", failing_write)
+    with pytest.raises(KeyboardInterrupt):
+        ftsmc.sweep(SPEC, out=out2, chunk_size=7)
+    assert not out2.exists() and len(list((tmp_path / "r2.parquet.parts").glob("part-*.parquet"))) == 3
+    monkeypatch.setattr(sweep_module._Parts, "write", real_write)
+    ftsmc.sweep(SPEC, out=out2, chunk_size=11)
+    frames_equal(base, pd.read_parquet(out2))
+
+    # A different spec does not resume another sweep's parts.
+    (tmp_path / "r3.parquet.parts").mkdir()
+    (tmp_path / "r3.parquet.parts" / "spec.json").write_text("{}")
+    with pytest.raises(ftsmc.ParameterError, match="out"):
+        ftsmc.sweep(SPEC, out=tmp_path / "r3.parquet")
+
+
+def test_gil_is_released_while_it_runs():
+    spec = dict(SPEC, samples=40, set={"t_end": 20.0})
+    ticks = []
+    stop = threading.Event()
+
+    def ticker():
+        while not stop.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.001)
+
+    t = threading.Thread(target=ticker)
+    t.start()
+    try:
+        ftsmc.sweep(spec, threads=1, chunk_size=10_000)  # one call into Rust for the whole sweep
+    finally:
+        stop.set()
+        t.join()
+    gaps = np.diff(ticks)
+    assert gaps.size > 50 and gaps.max() < 0.2, f"largest gap {gaps.max():.3f} s"
+
+
+def test_ctrl_c_stops_within_a_second(tmp_path):
+    script = textwrap.dedent(
+        """
+        import sys, time, ftsmc
+        spec = {"run": "noisy", "samples": 100000, "seed": 1, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+        print("started", flush=True)
+        try:
+            ftsmc.sweep(spec, threads=2, out=sys.argv[1])
+        except KeyboardInterrupt:
+            print("interrupted", time.perf_counter(), flush=True)
+            sys.exit(0)
+        sys.exit(3)
+        """
+    )
+    out = tmp_path / "big.parquet"
+    with subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
+        assert p.stdout.readline().strip() == "started"
+        time.sleep(2.0)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        line = p.stdout.readline().split()
+        p.wait(timeout=30)
+    assert p.returncode == 0 and line[0] == "interrupted"
+    assert float(line[1]) - sent < 1.0
+    assert any((tmp_path / "big.parquet.parts").glob("part-*.parquet"))
+
+
+def test_bad_specs_name_the_field():
+    cases = [
+        ({"axes": [{"name": "nope", "uniform": [0, 1]}], "samples": 2}, "nope"),
+        ({"axes": [{"name": "eta", "uniform": [0.5, 1.0]}], "samples": 2}, "eta"),
+        ({"axes": [{"name": "m_c", "uniform": [1, 2]}]}, "samples"),
+        ({"seeds": 0}, "seeds"),
+        ({"controllers": ["lqr"]}, "controllers"),
+        ({"run": "nope"}, "run"),
+        ({"set": {"chi": -1.0}}, "chi"),
+        ({"bogus": 1}, "spec"),
+        ({"axes": [{"name": "friction", "uniform": [0, 1]}], "samples": 2}, "axes[0] (friction)"),
+        ({"axes": [{"name": "m_c", "values": [1.0, "x"]}]}, "m_c"),
+        ({"set": {"chi": float("nan")}}, "spec"),
+    ]
+    for spec, field in cases:
+        with pytest.raises(ftsmc.ParameterError) as info:
+            ftsmc.sweep(spec)
+        assert info.value.parameter == field, (spec, str(info.value))
+    with pytest.raises(ftsmc.ParameterError, match="threads"):
+        ftsmc.sweep({}, threads=0)
+    with pytest.raises(ftsmc.ParameterError, match="output"):
+        ftsmc.sweep({}, output="excel")
+
+
+def test_dask_local_cluster_gives_identical_rows(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    base = ftsmc.sweep(SPEC)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            frames_equal(base, ftsmc.sweep(SPEC, client=client, chunk_size=9))
+            out = tmp_path / "d.parquet"
+            ftsmc.sweep(SPEC, client=client, out=out, chunk_size=13)
+            frames_equal(base, pd.read_parquet(out))
+
+
+def test_cli_sweep_and_summarize(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('run = "noisy"\nsamples = 8\nseed = 2\n[set]\nt_end = 3.0\n[[axes]]\nname = "mu_s"\nuniform = [0.1, 0.4]\n[[axes]]\nname = "d_amp"\nlinspace = [0, 6, 3]\n')
+    out = tmp_path / "r.parquet"
+    run = lambda *a: subprocess.run([sys.executable, "-m", "ftsmc.cli", *a], capture_output=True, text=True, timeout=300)  # noqa: E731
+    p = run("sweep", str(cfg), "--out", str(out), "--threads", "2")
+    assert p.returncode == 0, p.stderr
+    assert len(pd.read_parquet(out)) == 8 * 3 * 2
+    png = tmp_path / "map.png"
+    p = run("summarize", str(out), "--threshold", "max_abs_e1_post<=0.01", "--map", "mu_s", "d_amp", "rms_e1_post", "--png", str(png))
+    assert p.returncode == 0, p.stderr
+    assert "controller ftsmc" in p.stdout and "controller pid" in p.stdout and "share with max_abs_e1_post <= 0.01" in p.stdout
+    assert png.stat().st_size > 1000
+    p = run("summarize", str(out), "--threshold", "bogus<1")
+    assert p.returncode == 2 and "threshold" in p.stderr
+    p = run("sweep", str(tmp_path / "missing.toml"), "--out", str(out))
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+
+
+def test_example_config_is_valid():
+    here = os.path.dirname(__file__)
+    spec = ftsmc.SweepSpec.from_toml(os.path.join(here, "..", "examples", "robustness.toml"))
+    assert spec.n_runs == 4096 * 2
