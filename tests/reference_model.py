@@ -91,3 +91,40 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
         k3 = f(t + 3 * h / 4, y3, n)[0]
         y = tuple(yi + h * (2 / 9 * a1 + 1 / 3 * a2 + 4 / 9 * a3) for yi, a1, a2, a3 in zip(y, k1, k2, k3))
     return {k: np.array(v) for k, v in out.items()}
+
+
+def rhs_function(p: dict, controller: str):
+    """The closed loop's right-hand side F(t, y) without noise, for adaptive solvers (benches)."""
+    a = p["k_hat"] / p["m_hat"]
+    m0 = p["m_c"] + p["m_s"] / 3
+
+    def f(t, y):
+        x1, x2, z = y
+        A, w = p["r_amp"], p["r_omega"]
+        x1d, x2d, x2d_dot, x2d_ddot = A * math.sin(w * t), A * w * math.cos(w * t), -A * w**2 * math.sin(w * t), -A * w**3 * math.cos(w * t)
+        e1, e2 = x1 - x1d, x2 - x2d
+        m = m0 + (p["dm"] if t >= p["t_m"] else 0.0)
+        fd = p["d_amp"] * math.sin(p["d_omega"] * t) if t >= p["d_on"] else 0.0
+        u = z if controller == "ftsmc" else p["kp"] * e1 + p["kd"] * e2 + p["ki"] * z
+        fa = -p["k"] * x1 - p["k"] * u + fd
+        if abs(x2) > p["v_tol"]:
+            ff = -p["mu_k"] * m * p["g"] * sgn(x2)
+        else:
+            lim = p["mu_s"] * m * p["g"]
+            ff = -min(max(fa, -lim), lim)
+        acc = (fa + ff) / m
+        if controller == "pid":
+            return (x2, acc, e1), u
+        f_hat = -a * x1 - p["mu_hat"] * p["g"] * sgn(x2)
+        e2_hat = f_hat - x2d_dot - a * u
+        s = p["c1"] * e1 + p["c2"] * e2
+        sdm = p["c1"] * e2 + p["c2"] * e2_hat
+        sd = p["c1"] * e2 + p["c2"] * (acc - x2d_dot)
+        sigma = sd + p["lam"] * s + p["mu"] * sig(s, p["eta"])
+        phi = p["lam"] + p["mu"] * p["eta"] * max(abs(s), p["s_min"]) ** (p["eta"] - 1)
+        u_dot = p["m_hat"] / (p["k_hat"] * p["c2"]) * (
+            p["c1"] * e2_hat + p["c2"] * (-a * x2 - x2d_ddot) + p["kappa"] * sig(sigma, p["eta"]) + p["gamma"] * sigma + p["chi"] * sgn(sigma) + sdm * phi
+        )
+        return (x2, acc, u_dot), u
+
+    return f

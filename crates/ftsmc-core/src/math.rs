@@ -22,10 +22,164 @@ pub fn sig(x: f64, p: f64) -> f64 {
     sgn(x) * pow(x.abs(), p)
 }
 
-/// `x^p` for `x ≥ 0` (musl's `pow`, < 1 ulp).
+/// `x^p` for `x ≥ 0`: the project's own [`pow_kernel`] (about 1 ulp; the same bits on every machine).
 #[inline]
 pub fn pow(x: f64, p: f64) -> f64 {
-    libm::pow(x, p)
+    pow_kernel(x, p)
+}
+
+const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01; // ln 2 rounded to 32 significant bits: k·LN2_HI is exact
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10; // ln 2 − LN2_HI
+const SPLITTER: f64 = 134_217_729.0; // 2^27 + 1, Veltkamp's splitting constant
+
+/// The exact product `a·b = hi + lo` (Dekker's two-product, no FMA needed).
+#[inline(always)]
+fn two_product(a: f64, b: f64) -> (f64, f64) {
+    let p = a * b;
+    let ca = SPLITTER * a;
+    let a_hi = ca - (ca - a);
+    let a_lo = a - a_hi;
+    let cb = SPLITTER * b;
+    let b_hi = cb - (cb - b);
+    let b_lo = b - b_hi;
+    (p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo)
+}
+
+/// `ln m` for `m ∈ [√½, √2)`: `2·atanh(f)`, `f = (m−1)/(m+1)`, by its Taylor series to f²³
+/// (|f| ≤ 0.1716, so the first term left out is below 3e-18).
+#[inline(always)]
+fn ln_reduced(m: f64) -> f64 {
+    let f = (m - 1.0) / (m + 1.0);
+    let s = f * f;
+    let series = 1.0 / 3.0
+        + s * (1.0 / 5.0
+            + s * (1.0 / 7.0
+                + s * (1.0 / 9.0
+                    + s * (1.0 / 11.0
+                        + s * (1.0 / 13.0 + s * (1.0 / 15.0 + s * (1.0 / 17.0 + s * (1.0 / 19.0 + s * (1.0 / 21.0 + s / 23.0)))))))));
+    2.0 * f + 2.0 * f * s * series
+}
+
+/// `e^r` for `|r| ≤ 0.35`, by its Taylor series to r¹³ (remainder below 5e-18).
+/// `C[0]` and `C[1]` (both 1) are written out in the sum below.
+#[inline(always)]
+fn exp_reduced(r: f64) -> f64 {
+    const C: [f64; 14] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    // e^r = 1 + (r + r²·(1/2 + r/6 + …)): the leading 1 is added last, so its rounding is the only large one.
+    let mut q = C[13];
+    for c in C[2..13].iter().rev() {
+        q = q * r + c;
+    }
+    1.0 + (r + r * r * q)
+}
+
+/// `2^k` for an integer `k ∈ [−1022, 1023]`, from its bits.
+#[inline(always)]
+fn exp2i(k: i64) -> f64 {
+    f64::from_bits(((k + 1023) as u64) << 52)
+}
+
+/// `x^y` for `x ≥ 0` as `exp(y·ln x)`, with `y·ln x` carried in double-double so the
+/// result is within about 1 ulp (see the tests: max error against musl's pow).
+///
+/// Only `+ − × ÷`, comparisons and bit operations: no FMA and no platform libm, so
+/// every machine, and every lane of a batch, gets the same bits. Special cases:
+/// NaN in → NaN out; `x < 0` → NaN; `x^0 = 1`; `0^y` = 0 (y > 0) or +inf (y < 0);
+/// `inf^y` = inf (y > 0) or 0 (y < 0); results past the double range go to 0 or inf.
+#[inline]
+pub fn pow_kernel(x: f64, y: f64) -> f64 {
+    if !(x > 0.0 && x < f64::INFINITY && y.is_finite()) || y == 0.0 {
+        return pow_special(x, y);
+    }
+    // x = 2^e · m with m ∈ [√½, √2).
+    let (mut bits, mut e) = (x.to_bits(), 0i64);
+    if bits < (1u64 << 52) {
+        // subnormal: scale into the normal range first
+        bits = (x * 18_014_398_509_481_984.0).to_bits(); // 2^54
+        e = -54;
+    }
+    e += ((bits >> 52) as i64) - 1023;
+    let mut m = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
+    if m >= core::f64::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    // ln x = L_hi + L_lo with L_hi = e·LN2_HI exact.
+    let ef = e as f64;
+    let l_hi = ef * LN2_HI;
+    let l_lo = ef * LN2_LO + ln_reduced(m);
+    let (big, big_err) = two_product(y, l_hi);
+    let (small, small_err) = two_product(y, l_lo);
+    let (hi, lo) = {
+        let s = big + small;
+        // Knuth's two-sum: s + ((big − (s − b')) + (small − b')) with b' = s − big is exact.
+        let bv = s - big;
+        (s, ((big - (s - bv)) + (small - bv)) + big_err + small_err)
+    };
+    if hi > 709.8 {
+        return f64::INFINITY;
+    }
+    if hi < -745.2 {
+        return 0.0;
+    }
+    // e^(hi + lo) = 2^k · e^r,  r = hi − k·ln 2 + lo, |r| ≤ ln2/2 + ε.
+    // Round to nearest (even) by the 1.5·2^52 trick: plain IEEE adds, no libm call.
+    const ROUNDER: f64 = 6_755_399_441_055_744.0;
+    let k = (hi * core::f64::consts::LOG2_E + ROUNDER) - ROUNDER;
+    let r = (hi - k * LN2_HI) - k * LN2_LO + lo;
+    let ki = k as i64;
+    let v = exp_reduced(r);
+    if ki >= -1021 {
+        if ki <= 1023 {
+            v * exp2i(ki)
+        } else {
+            v * exp2i(ki - 1) * 2.0
+        }
+    } else {
+        v * exp2i(ki + 600) * exp2i(-600)
+    }
+}
+
+#[cold]
+fn pow_special(x: f64, y: f64) -> f64 {
+    if x.is_nan() || y.is_nan() || x < 0.0 {
+        f64::NAN
+    } else if y == 0.0 {
+        1.0
+    } else if x == 0.0 {
+        if y > 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    } else if x == f64::INFINITY {
+        if y > 0.0 {
+            f64::INFINITY
+        } else {
+            0.0
+        }
+    } else if x == 1.0 {
+        1.0
+    } else if (x > 1.0) == (y > 0.0) {
+        f64::INFINITY // y = ±inf
+    } else {
+        0.0
+    }
 }
 
 /// `sin(x)` (musl's, < 1 ulp).
@@ -70,6 +224,53 @@ mod tests {
         let expected = -((0.243_f64).powf(0.2)).powi(3);
         assert!((sig(x, 0.6) - expected).abs() < 1e-15);
         assert_eq!(sig(0.0, 0.6), 0.0);
+    }
+
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
+    }
+
+    #[test]
+    fn pow_kernel_is_within_a_few_ulp_of_musl() {
+        // A deterministic spread of x over 2^-1070 .. 2^1000 and y over (-3, 3), plus the exponents
+        // the FTSMC uses (η and η − 1 for η in (0, 1)).
+        let mut state = 0x1234_5678_9abc_def0u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0;
+        for i in 0..200_000 {
+            let x = if i % 2 == 0 { 2f64.powf(next() * 60.0 - 50.0) } else { 2f64.powf(next() * 2070.0 - 1070.0) };
+            let y = if i % 3 == 0 { next() - 1.0 } else { 6.0 * next() - 3.0 };
+            let (ours, reference) = (pow_kernel(x, y), libm::pow(x, y));
+            if reference.is_finite() && reference > 1e-300 {
+                worst = worst.max(ulps(ours, reference));
+            } else {
+                assert!(ours == reference || (reference < 1e-300 && ours < 1e-290), "{x}^{y}: {ours} vs {reference}");
+            }
+        }
+        // musl's pow is within 0.52 ulp of the true value; ours is within 1.5 of musl's.
+        assert!(worst <= 2, "worst error {worst} ulp");
+        eprintln!("pow_kernel: worst {worst} ulp from musl over 200k cases");
+    }
+
+    #[test]
+    fn pow_kernel_special_cases() {
+        assert_eq!(pow_kernel(0.0, 0.6), 0.0);
+        assert_eq!(pow_kernel(0.0, -0.4), f64::INFINITY);
+        assert_eq!(pow_kernel(2.0, 0.0), 1.0);
+        assert_eq!(pow_kernel(f64::INFINITY, 0.5), f64::INFINITY);
+        assert_eq!(pow_kernel(f64::INFINITY, -0.5), 0.0);
+        assert_eq!(pow_kernel(1.0, 0.3), 1.0);
+        assert!(pow_kernel(f64::NAN, 0.5).is_nan());
+        assert!(pow_kernel(0.5, f64::NAN).is_nan());
+        assert!(pow_kernel(-1.0, 0.5).is_nan());
+        assert_eq!(pow_kernel(4.0, 0.5), 2.0);
+        assert_eq!(pow_kernel(1e-4, -0.4), libm::pow(1e-4, -0.4));
+        assert_eq!(pow_kernel(5e-324, 0.5), libm::pow(5e-324, 0.5));
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! by MODEL.md "FTSMC".
 
 use super::{ControlLaw, ControlRates, Measurement};
-use crate::math::{max_keep_nan, pow, sgn, sig};
+use crate::math::{pow, sgn, sig};
 use crate::params::{AccelSource, Params, PhiSdot};
 
 /// FTSMC gains, the controller's nominal model and the two readings of eqs. 7–8.
@@ -28,6 +28,8 @@ pub struct Ftsmc {
     pub chi: f64,
     /// Clamp of |s| in Φ.
     pub s_min: f64,
+    /// `s_min^(η−1)`, Φ's power while |s| < s_min.
+    pub s_min_pow: f64,
     /// `a = k̂/m̂`.
     pub a: f64,
     /// `μ̂·g`.
@@ -74,6 +76,7 @@ impl Ftsmc {
             gamma: p.gamma,
             chi: p.chi,
             s_min: p.s_min,
+            s_min_pow: pow(p.s_min, p.eta - 1.0),
             a: p.k_hat / p.m_hat,
             mu_hat_g: p.mu_hat * p.g,
             gain: p.m_hat / (p.k_hat * p.c2),
@@ -95,8 +98,13 @@ impl Ftsmc {
             AccelSource::Plant => self.c1 * m.e2 + self.c2 * (true_accel - r.x2d_dot),
             AccelSource::Model => s_dot_model,
         };
-        let sigma = s_dot + self.lam * s + self.mu * sig(s, self.eta);
-        let phi = self.lam + self.mu * self.eta * pow(max_keep_nan(s.abs(), self.s_min), self.eta - 1.0);
+        // |s|^η serves both sig(s, η) and, divided by |s|, Φ's |s|^(η−1): one pow instead of two.
+        let abs_s = s.abs();
+        let s_pow = pow(abs_s, self.eta);
+        let sigma = s_dot + self.lam * s + self.mu * (sgn(s) * s_pow);
+        // max(|s|, s_min)^(η−1), NaN kept (a NaN s falls to the division).
+        let phi_pow = if abs_s < self.s_min { self.s_min_pow } else { s_pow / abs_s };
+        let phi = self.lam + self.mu * self.eta * phi_pow;
         let s_phi = match self.phi_sdot {
             PhiSdot::Model => s_dot_model,
             PhiSdot::Sigma => s_dot,
