@@ -1,12 +1,12 @@
 //! Friction laws of the plant (MODEL.md "Plant"; eqs. 17 and 19).
 
-use crate::math::sgn;
+use crate::lanes::Real;
 
 /// A friction law: the friction force given the velocity and every other force.
-pub trait FrictionLaw {
+pub trait FrictionLaw<T: Real> {
     /// Friction force `F_f` (N) on a mass `m` moving at `x2` (m/s) under the
     /// other forces `f_applied` (N), with gravity `g`.
-    fn force(&self, x2: f64, f_applied: f64, m: f64, g: f64) -> f64;
+    fn force(&self, x2: T, f_applied: T, m: T, g: T) -> T;
 }
 
 /// Karnopp stick–slip (MODEL.md default; eq. 19 read physically).
@@ -15,45 +15,36 @@ pub trait FrictionLaw {
 /// cancels the applied force up to the static limit,
 /// `F_f = −clamp(F_a, −μ_s·m·g, +μ_s·m·g)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Karnopp {
+pub struct Karnopp<T = f64> {
     /// Static coefficient μ_s.
-    pub mu_s: f64,
+    pub mu_s: T,
     /// Kinetic coefficient μ_k.
-    pub mu_k: f64,
+    pub mu_k: T,
     /// Stick band on |x2| (m/s).
-    pub v_tol: f64,
+    pub v_tol: T,
 }
 
-impl FrictionLaw for Karnopp {
-    #[inline]
-    fn force(&self, x2: f64, f_applied: f64, m: f64, g: f64) -> f64 {
-        if x2.abs() > self.v_tol {
-            -self.mu_k * m * g * sgn(x2)
-        } else {
-            let limit = self.mu_s * m * g;
-            // Written out rather than f64::clamp: a NaN force stays NaN, and no panic.
-            let held = if f_applied > limit {
-                limit
-            } else if f_applied < -limit {
-                -limit
-            } else {
-                f_applied
-            };
-            -held
-        }
+impl<T: Real> FrictionLaw<T> for Karnopp<T> {
+    #[inline(always)]
+    fn force(&self, x2: T, f_applied: T, m: T, g: T) -> T {
+        let sliding = -self.mu_k * m * g * x2.sgn();
+        let limit = self.mu_s * m * g;
+        // Written out rather than a clamp of min/max: a NaN force stays NaN.
+        let held = T::select(f_applied.gt(limit), limit, T::select(f_applied.lt(-limit), -limit, f_applied));
+        T::select(x2.abs().gt(self.v_tol), sliding, -held)
     }
 }
 
 /// Coulomb friction with the kinetic coefficient always, `F_f = −μ_k·m·g·sgn(x2)` (eq. 17 literally).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SignFriction {
+pub struct SignFriction<T = f64> {
     /// Kinetic coefficient μ_k.
-    pub mu_k: f64,
+    pub mu_k: T,
 }
 
-impl FrictionLaw for SignFriction {
-    #[inline]
-    fn force(&self, x2: f64, _f_applied: f64, m: f64, g: f64) -> f64 {
-        -self.mu_k * m * g * sgn(x2)
+impl<T: Real> FrictionLaw<T> for SignFriction<T> {
+    #[inline(always)]
+    fn force(&self, x2: T, _f_applied: T, m: T, g: T) -> T {
+        -self.mu_k * m * g * x2.sgn()
     }
 }

@@ -23,6 +23,7 @@ pub mod controller;
 pub mod error;
 pub mod friction;
 pub mod integrator;
+pub mod lanes;
 pub mod math;
 pub mod metrics;
 pub mod noise;

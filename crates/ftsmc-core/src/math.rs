@@ -95,18 +95,73 @@ fn exp2i(k: i64) -> f64 {
 }
 
 /// `x^y` for `x ≥ 0` as `exp(y·ln x)`, with `y·ln x` carried in double-double so the
-/// result is within about 1 ulp (see the tests: max error against musl's pow).
+/// result is within about 1 ulp (see the tests: at most 2 ulp from musl's pow).
 ///
 /// Only `+ − × ÷`, comparisons and bit operations: no FMA and no platform libm, so
-/// every machine, and every lane of a batch, gets the same bits. Special cases:
-/// NaN in → NaN out; `x < 0` → NaN; `x^0 = 1`; `0^y` = 0 (y > 0) or +inf (y < 0);
-/// `inf^y` = inf (y > 0) or 0 (y < 0); results past the double range go to 0 or inf.
+/// every machine, and every lane of a batch ([`crate::lanes`]), gets the same bits.
+/// Special cases: NaN in → NaN out; `x < 0` → NaN; `x^0 = 1`; `0^y` = 0 (y > 0) or
+/// +inf (y < 0); `inf^y` = inf (y > 0) or 0 (y < 0); results past the double range
+/// go to 0 or inf.
 #[inline]
 pub fn pow_kernel(x: f64, y: f64) -> f64 {
+    if pow_fast_domain(x, y) {
+        let (v, ok) = pow_core(x, y);
+        if ok {
+            return v;
+        }
+    }
+    pow_slow(x, y)
+}
+
+/// Whether [`pow_core`] applies: `x` positive, normal and finite; `y` finite and ≠ 0.
+#[inline(always)]
+pub fn pow_fast_domain(x: f64, y: f64) -> bool {
+    let b = x.to_bits();
+    b >= (1u64 << 52) && b < 0x7ff0_0000_0000_0000 && y.is_finite() && y != 0.0
+}
+
+/// `x^y` on [`pow_fast_domain`], without branches; `ok` is false when the result
+/// would leave the normal range (then [`pow_kernel`] takes its slow path).
+#[inline(always)]
+pub fn pow_core(x: f64, y: f64) -> (f64, bool) {
+    // x = 2^e · m with m ∈ [√½, √2).
+    let bits = x.to_bits();
+    let m0 = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
+    let big = m0 >= core::f64::consts::SQRT_2;
+    let m = if big { m0 * 0.5 } else { m0 };
+    let e = ((bits >> 52) as i64) - 1023 + big as i64;
+    let (hi, lo) = y_ln_x(e as f64, m, y);
+    // e^(hi + lo) = 2^k · e^r,  r = hi − k·ln 2 + lo, |r| ≤ ln2/2 + ε.
+    // Round to nearest (even) by the 1.5·2^52 trick: plain IEEE adds, no libm call.
+    const ROUNDER: f64 = 6_755_399_441_055_744.0;
+    let k = (hi * core::f64::consts::LOG2_E + ROUNDER) - ROUNDER;
+    let r = (hi - k * LN2_HI) - k * LN2_LO + lo;
+    let ok = (-708.0..=709.0).contains(&hi);
+    let ki = if ok { k as i64 } else { 0 };
+    (exp_reduced(r) * exp2i(ki), ok)
+}
+
+/// `y·ln x = hi + lo` (double-double) for `x = 2^e·m`.
+#[inline(always)]
+fn y_ln_x(ef: f64, m: f64, y: f64) -> (f64, f64) {
+    // ln x = L_hi + L_lo with L_hi = e·LN2_HI exact.
+    let l_hi = ef * LN2_HI;
+    let l_lo = ef * LN2_LO + ln_reduced(m);
+    let (big, big_err) = two_product(y, l_hi);
+    let (small, small_err) = two_product(y, l_lo);
+    let s = big + small;
+    // Knuth's two-sum: the rounding error of big + small, exactly.
+    let bv = s - big;
+    (s, ((big - (s - bv)) + (small - bv)) + big_err + small_err)
+}
+
+/// Every case [`pow_core`] does not take: special values, subnormal `x`, results near
+/// or past the ends of the double range. On the fast domain it computes what `pow_core` does.
+#[cold]
+fn pow_slow(x: f64, y: f64) -> f64 {
     if !(x > 0.0 && x < f64::INFINITY && y.is_finite()) || y == 0.0 {
         return pow_special(x, y);
     }
-    // x = 2^e · m with m ∈ [√½, √2).
     let (mut bits, mut e) = (x.to_bits(), 0i64);
     if bits < (1u64 << 52) {
         // subnormal: scale into the normal range first
@@ -119,26 +174,13 @@ pub fn pow_kernel(x: f64, y: f64) -> f64 {
         m *= 0.5;
         e += 1;
     }
-    // ln x = L_hi + L_lo with L_hi = e·LN2_HI exact.
-    let ef = e as f64;
-    let l_hi = ef * LN2_HI;
-    let l_lo = ef * LN2_LO + ln_reduced(m);
-    let (big, big_err) = two_product(y, l_hi);
-    let (small, small_err) = two_product(y, l_lo);
-    let (hi, lo) = {
-        let s = big + small;
-        // Knuth's two-sum: s + ((big − (s − b')) + (small − b')) with b' = s − big is exact.
-        let bv = s - big;
-        (s, ((big - (s - bv)) + (small - bv)) + big_err + small_err)
-    };
+    let (hi, lo) = y_ln_x(e as f64, m, y);
     if hi > 709.8 {
         return f64::INFINITY;
     }
     if hi < -745.2 {
         return 0.0;
     }
-    // e^(hi + lo) = 2^k · e^r,  r = hi − k·ln 2 + lo, |r| ≤ ln2/2 + ε.
-    // Round to nearest (even) by the 1.5·2^52 trick: plain IEEE adds, no libm call.
     const ROUNDER: f64 = 6_755_399_441_055_744.0;
     let k = (hi * core::f64::consts::LOG2_E + ROUNDER) - ROUNDER;
     let r = (hi - k * LN2_HI) - k * LN2_LO + lo;

@@ -1,71 +1,76 @@
 //! The mass–spring plant (MODEL.md "Plant"; eqs. 1, 17–19).
 
 use crate::friction::FrictionLaw;
+use crate::lanes::{per_lane, Real};
 use crate::math::sin;
 use crate::params::Params;
 
 /// The plant as truth: masses, spring, friction, mass step and disturbance force.
+///
+/// `T` is `f64` for one run or a lane type for a batch ([`crate::lanes`]); the
+/// disturbance's angular frequency is shared by a batch.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Plant<F> {
+pub struct Plant<T, F> {
     /// `m_c + m_s/3` (eq. 18), kg.
-    pub mass0: f64,
+    pub mass0: T,
     /// Mass added at `t_m`, kg.
-    pub dm: f64,
+    pub dm: T,
     /// Time of the mass step, s.
-    pub t_m: f64,
+    pub t_m: T,
     /// Spring stiffness, N/m.
-    pub k: f64,
+    pub k: T,
     /// Gravity, m/s².
-    pub g: f64,
+    pub g: T,
     /// Disturbance amplitude, N.
-    pub d_amp: f64,
+    pub d_amp: T,
     /// Disturbance angular frequency, rad/s.
     pub d_omega: f64,
     /// Disturbance start time, s.
-    pub d_on: f64,
+    pub d_on: T,
     /// The friction law.
     pub friction: F,
 }
 
-impl<F: FrictionLaw> Plant<F> {
+impl<F> Plant<f64, F> {
     /// The plant of `p` with the friction law `friction`.
     pub fn new(p: &Params, friction: F) -> Self {
+        Plant::from_params(core::slice::from_ref(p), friction)
+    }
+}
+
+impl<T: Real, F> Plant<T, F> {
+    /// The plants of a batch of runs, lane by lane (they share `d_omega`).
+    pub fn from_params(ps: &[Params], friction: F) -> Self {
         Plant {
-            mass0: p.mass0(),
-            dm: p.dm,
-            t_m: p.t_m,
-            k: p.k,
-            g: p.g,
-            d_amp: p.d_amp,
-            d_omega: p.d_omega,
-            d_on: p.d_on,
+            mass0: per_lane(ps, |p| p.mass0()),
+            dm: per_lane(ps, |p| p.dm),
+            t_m: per_lane(ps, |p| p.t_m),
+            k: per_lane(ps, |p| p.k),
+            g: per_lane(ps, |p| p.g),
+            d_amp: per_lane(ps, |p| p.d_amp),
+            d_omega: ps[0].d_omega,
+            d_on: per_lane(ps, |p| p.d_on),
             friction,
         }
     }
+}
 
+impl<T: Real, F: FrictionLaw<T>> Plant<T, F> {
     /// `m(t) = m_c + m_s/3 + Δm·[t ≥ t_m]`.
-    #[inline]
-    pub fn mass(&self, t: f64) -> f64 {
-        if t >= self.t_m {
-            self.mass0 + self.dm
-        } else {
-            self.mass0
-        }
+    #[inline(always)]
+    pub fn mass(&self, t: f64) -> T {
+        T::select(T::splat(t).ge(self.t_m), self.mass0 + self.dm, self.mass0)
     }
 
     /// `F_d(t) = A_d·sin(ω_d·t)·[t ≥ t_d]`, N.
-    #[inline]
-    pub fn disturbance(&self, t: f64) -> f64 {
-        if t >= self.d_on {
-            self.d_amp * sin(self.d_omega * t)
-        } else {
-            0.0
-        }
+    #[inline(always)]
+    pub fn disturbance(&self, t: f64) -> T {
+        T::select(T::splat(t).ge(self.d_on), self.d_amp * T::splat(sin(self.d_omega * t)), T::splat(0.0))
     }
 
     /// `ẋ2 = (F_a + F_f)/m` with `F_a = −k·x1 − k·u + F_d(t)`.
-    #[inline]
-    pub fn acceleration(&self, t: f64, x1: f64, x2: f64, u: f64) -> f64 {
+    #[inline(always)]
+    pub fn acceleration(&self, t: f64, x1: T, x2: T, u: T) -> T {
         let m = self.mass(t);
         let f_applied = -self.k * x1 - self.k * u + self.disturbance(t);
         (f_applied + self.friction.force(x2, f_applied, m, self.g)) / m

@@ -1,40 +1,41 @@
 //! The reference trajectory and its closed-form derivatives (MODEL.md "Reference").
 
+use crate::lanes::Real;
 use crate::math::{cos, sin};
 
 /// The reference at one time: position and its first three derivatives.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ReferenceSample {
+pub struct ReferenceSample<T = f64> {
     /// `x1d` (m).
-    pub x1d: f64,
+    pub x1d: T,
     /// `x2d = ẋ1d` (m/s).
-    pub x2d: f64,
+    pub x2d: T,
     /// `ẋ2d` (m/s²), used by ê2 (eq. 8).
-    pub x2d_dot: f64,
+    pub x2d_dot: T,
     /// `ẍ2d` (m/s³), used by the FTSMC's u̇ (eq. 8).
-    pub x2d_ddot: f64,
+    pub x2d_ddot: T,
 }
 
 /// A reference trajectory with derivatives up to the third, in closed form.
-pub trait Reference {
+pub trait Reference<T: Real> {
     /// The reference and its derivatives at `t`.
-    fn sample(&self, t: f64) -> ReferenceSample;
+    fn sample(&self, t: f64) -> ReferenceSample<T>;
 }
 
-/// `x1d = A_r·sin(ω_r·t)`, the paper's reference (0.02 m, 1 rad/s).
+/// `x1d = A_r·sin(ω_r·t)`, the paper's reference (0.02 m, 1 rad/s). A batch shares ω_r.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Sinusoid {
+pub struct Sinusoid<T = f64> {
     /// Amplitude A_r (m).
-    pub amp: f64,
+    pub amp: T,
     /// Angular frequency ω_r (rad/s).
     pub omega: f64,
 }
 
-impl Reference for Sinusoid {
-    #[inline]
-    fn sample(&self, t: f64) -> ReferenceSample {
-        let (s, c) = (sin(self.omega * t), cos(self.omega * t));
-        let w = self.omega;
+impl<T: Real> Reference<T> for Sinusoid<T> {
+    #[inline(always)]
+    fn sample(&self, t: f64) -> ReferenceSample<T> {
+        let (s, c) = (T::splat(sin(self.omega * t)), T::splat(cos(self.omega * t)));
+        let w = T::splat(self.omega);
         ReferenceSample {
             x1d: self.amp * s,
             x2d: self.amp * w * c,
@@ -53,7 +54,7 @@ mod tests {
         let r = Sinusoid { amp: 0.02, omega: 1.3 };
         let d = 1e-5;
         for &t in &[0.0, 0.7, 3.1, 20.0] {
-            let (a, b, c) = (r.sample(t - d), r.sample(t), r.sample(t + d));
+            let (a, b, c): (ReferenceSample, ReferenceSample, ReferenceSample) = (r.sample(t - d), r.sample(t), r.sample(t + d));
             // Central difference error ~ d²/6·|f'''| ≤ 1e-11 here, round-off ~ 1e-17/d.
             assert!(((c.x1d - a.x1d) / (2.0 * d) - b.x2d).abs() < 1e-9);
             assert!(((c.x2d - a.x2d) / (2.0 * d) - b.x2d_dot).abs() < 1e-9);

@@ -7,6 +7,10 @@
 //! held until the next control instant, and `z` advances by one explicit
 //! Euler step of the control period (the discrete integrator a
 //! microcontroller runs).
+//!
+//! The loop is written once over [`Real`]: [`simulate`] runs it on `f64`, and
+//! [`run_batch`] runs up to four runs that share a time grid side by side in the
+//! lanes of an [`F64x4`] — with, per lane, the very operations of the `f64` path.
 
 use nalgebra::SVector;
 
@@ -14,14 +18,16 @@ use crate::controller::{ControlLaw, ControlRates, Ftsmc, Measurement, Pid};
 use crate::error::Error;
 use crate::friction::{FrictionLaw, Karnopp, SignFriction};
 use crate::integrator::{bs3_step_with_k1, OdeSystem};
+use crate::lanes::{per_lane, F64x4, Real};
+use crate::math::pow_kernel;
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::noise::{sample_index, NoiseSource};
-use crate::params::{ControllerKind, FrictionKind, Mode, Params};
+use crate::params::{AccelSource, ControllerKind, FrictionKind, Mode, Params, PhiSdot};
 use crate::plant::Plant;
 use crate::reference::{Reference, ReferenceSample, Sinusoid};
 
 /// The closed-loop state `(x1, x2, z)`.
-pub type State = SVector<f64, 3>;
+pub type State<T = f64> = SVector<T, 3>;
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -153,28 +159,28 @@ pub struct Simulation {
 
 /// What one evaluation of the closed loop gives.
 #[derive(Debug, Clone, Copy)]
-struct Evaluation {
-    dy: State,
-    u: f64,
-    accel: f64,
-    reference: ReferenceSample,
-    rates: ControlRates,
+struct Evaluation<T> {
+    dy: State<T>,
+    u: T,
+    accel: T,
+    reference: ReferenceSample<T>,
+    rates: ControlRates<T>,
 }
 
 /// The closed loop as an ODE system `ẏ = F(t, y)`.
-struct ClosedLoop<C, F, R> {
-    plant: Plant<F>,
+struct ClosedLoop<T, C, F, R> {
+    plant: Plant<T, F>,
     law: C,
     reference: R,
     /// The noise sample held over the current step.
-    noise: [f64; 2],
+    noise: [T; 2],
     /// In sampled mode, the output held since the last control instant.
-    held_u: Option<f64>,
+    held_u: Option<T>,
 }
 
-impl<C: ControlLaw, F: FrictionLaw, R: Reference> ClosedLoop<C, F, R> {
-    #[inline]
-    fn evaluate(&self, t: f64, y: &State) -> Evaluation {
+impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> ClosedLoop<T, C, F, R> {
+    #[inline(always)]
+    fn evaluate(&self, t: f64, y: &State<T>) -> Evaluation<T> {
         let reference = self.reference.sample(t);
         let m = Measurement::new(y[0], y[1], self.noise, reference);
         match self.held_u {
@@ -186,16 +192,17 @@ impl<C: ControlLaw, F: FrictionLaw, R: Reference> ClosedLoop<C, F, R> {
             }
             Some(u) => {
                 let accel = self.plant.acceleration(t, y[0], y[1], u);
-                let rates = ControlRates { z_dot: 0.0, s: f64::NAN, sigma: f64::NAN };
-                Evaluation { dy: State::new(y[1], accel, 0.0), u, accel, reference, rates }
+                let nan = T::splat(f64::NAN);
+                let rates = ControlRates { z_dot: T::splat(0.0), s: nan, sigma: nan };
+                Evaluation { dy: State::new(y[1], accel, T::splat(0.0)), u, accel, reference, rates }
             }
         }
     }
 }
 
-impl<C: ControlLaw, F: FrictionLaw, R: Reference> OdeSystem<3> for ClosedLoop<C, F, R> {
-    #[inline]
-    fn rhs(&mut self, t: f64, y: &State) -> State {
+impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> OdeSystem<3, T> for ClosedLoop<T, C, F, R> {
+    #[inline(always)]
+    fn rhs(&mut self, t: f64, y: &State<T>) -> State<T> {
         self.evaluate(t, y).dy
     }
 }
@@ -218,6 +225,16 @@ fn check_given_noise(p: &Params, samples: &[[f64; 2]]) -> Result<(), Error> {
     Ok(())
 }
 
+fn noise_source<'a>(p: &Params, noise: NoiseInput<'a>) -> Result<NoiseSource<'a>, Error> {
+    Ok(match noise {
+        NoiseInput::Seeded { seed, run } => NoiseSource::seeded(seed, run, p.noise_amp, p.noise_var),
+        NoiseInput::Given(samples) => {
+            check_given_noise(p, samples)?;
+            NoiseSource::Given(samples)
+        }
+    })
+}
+
 /// Run the closed loop of `p` under `controller`, sending every sample to `recorder`.
 ///
 /// Checks `p` first ([`Params::validate`]). Returns the metrics and how the run ended.
@@ -228,28 +245,9 @@ pub fn run_with<Rec: Recorder>(
     recorder: &mut Rec,
 ) -> Result<(Metrics, Status), Error> {
     p.validate()?;
-    let source = match noise {
-        NoiseInput::Seeded { seed, run } => NoiseSource::seeded(seed, run, p.noise_amp, p.noise_var),
-        NoiseInput::Given(samples) => {
-            check_given_noise(p, samples)?;
-            NoiseSource::Given(samples)
-        }
-    };
-    let reference = Sinusoid { amp: p.r_amp, omega: p.r_omega };
-    Ok(match (controller, p.friction) {
-        (ControllerKind::Ftsmc, FrictionKind::Karnopp) => run_loop(p, Ftsmc::new(p), karnopp(p), reference, source, recorder),
-        (ControllerKind::Ftsmc, FrictionKind::Sign) => run_loop(p, Ftsmc::new(p), sign(p), reference, source, recorder),
-        (ControllerKind::Pid, FrictionKind::Karnopp) => run_loop(p, Pid::new(p), karnopp(p), reference, source, recorder),
-        (ControllerKind::Pid, FrictionKind::Sign) => run_loop(p, Pid::new(p), sign(p), reference, source, recorder),
-    })
-}
-
-fn karnopp(p: &Params) -> Karnopp {
-    Karnopp { mu_s: p.mu_s, mu_k: p.mu_k, v_tol: p.v_tol }
-}
-
-fn sign(p: &Params) -> SignFriction {
-    SignFriction { mu_k: p.mu_k }
+    let source = noise_source(p, noise)?;
+    let mut out = dispatch::<f64, Rec>(core::slice::from_ref(p), controller, vec![source], core::slice::from_mut(recorder));
+    Ok(out.pop().expect("one run in, one out"))
 }
 
 /// Run the closed loop of `p` under `controller` and keep its whole trajectory.
@@ -259,35 +257,133 @@ pub fn simulate(p: &Params, controller: ControllerKind, noise: NoiseInput<'_>) -
     Ok(Simulation { trajectory, metrics, status })
 }
 
-fn run_loop<C: ControlLaw, F: FrictionLaw, R: Reference, Rec: Recorder>(
-    p: &Params,
+/// What runs must share to go through one batch: the time grid, the noise and
+/// control periods, the reference's and disturbance's frequencies and every choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BatchKey([u64; 10]);
+
+impl BatchKey {
+    /// The key of `p` under `controller`.
+    pub fn of(p: &Params, controller: ControllerKind) -> Self {
+        BatchKey([
+            p.h.to_bits(),
+            p.n_steps() as u64,
+            p.noise_period.to_bits(),
+            p.r_omega.to_bits(),
+            p.d_omega.to_bits(),
+            p.friction as u64,
+            (p.accel as u64) << 8 | p.phi_sdot as u64,
+            p.mode as u64,
+            p.steps_per_control() as u64,
+            controller as u64,
+        ])
+    }
+}
+
+/// Run up to four checked runs that share a [`BatchKey`] side by side, for their metrics.
+///
+/// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
+/// Panics if the runs do not share a key or there are more than four (callers group them).
+pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>]) -> Result<Vec<(Metrics, Status)>, Error> {
+    assert!(!ps.is_empty() && ps.len() <= F64x4::LANES && ps.len() == noise.len());
+    let key = BatchKey::of(&ps[0], controller);
+    assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
+    let mut sources = Vec::with_capacity(ps.len());
+    for (p, n) in ps.iter().zip(noise) {
+        p.validate()?;
+        sources.push(noise_source(p, *n)?);
+    }
+    let mut recorders: Vec<()> = vec![(); ps.len()];
+    Ok(dispatch::<F64x4, ()>(ps, controller, sources, &mut recorders))
+}
+
+#[inline(always)]
+fn dispatch<T: Real, Rec: Recorder>(ps: &[Params], controller: ControllerKind, sources: Vec<NoiseSource<'_>>, recorders: &mut [Rec]) -> Vec<(Metrics, Status)> {
+    let p0 = &ps[0];
+    let reference = Sinusoid::<T> { amp: per_lane(ps, |p| p.r_amp), omega: p0.r_omega };
+    match (controller, p0.friction) {
+        (ControllerKind::Ftsmc, FrictionKind::Karnopp) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), karnopp(ps), reference, sources, recorders),
+        (ControllerKind::Ftsmc, FrictionKind::Sign) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), sign(ps), reference, sources, recorders),
+        (ControllerKind::Pid, FrictionKind::Karnopp) => run_loop(ps, pid(ps), karnopp(ps), reference, sources, recorders),
+        (ControllerKind::Pid, FrictionKind::Sign) => run_loop(ps, pid(ps), sign(ps), reference, sources, recorders),
+    }
+}
+
+fn karnopp<T: Real>(ps: &[Params]) -> Karnopp<T> {
+    Karnopp { mu_s: per_lane(ps, |p| p.mu_s), mu_k: per_lane(ps, |p| p.mu_k), v_tol: per_lane(ps, |p| p.v_tol) }
+}
+
+fn sign<T: Real>(ps: &[Params]) -> SignFriction<T> {
+    SignFriction { mu_k: per_lane(ps, |p| p.mu_k) }
+}
+
+fn pid<T: Real>(ps: &[Params]) -> Pid<T> {
+    Pid { kp: per_lane(ps, |p| p.kp), ki: per_lane(ps, |p| p.ki), kd: per_lane(ps, |p| p.kd) }
+}
+
+/// The FTSMC of each run's gains, nominal model (`m_hat`, `k_hat`, `mu_hat`, `g`) and the batch's readings.
+fn ftsmc<T: Real>(ps: &[Params], accel: AccelSource, phi_sdot: PhiSdot) -> Ftsmc<T> {
+    Ftsmc {
+        c1: per_lane(ps, |p| p.c1),
+        c2: per_lane(ps, |p| p.c2),
+        lam: per_lane(ps, |p| p.lam),
+        mu: per_lane(ps, |p| p.mu),
+        eta: per_lane(ps, |p| p.eta),
+        kappa: per_lane(ps, |p| p.kappa),
+        gamma: per_lane(ps, |p| p.gamma),
+        chi: per_lane(ps, |p| p.chi),
+        s_min: per_lane(ps, |p| p.s_min),
+        s_min_pow: per_lane(ps, |p| pow_kernel(p.s_min, p.eta - 1.0)),
+        a: per_lane(ps, |p| p.k_hat / p.m_hat),
+        mu_hat_g: per_lane(ps, |p| p.mu_hat * p.g),
+        gain: per_lane(ps, |p| p.m_hat / (p.k_hat * p.c2)),
+        accel,
+        phi_sdot,
+    }
+}
+
+#[inline(always)]
+fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: Recorder>(
+    ps: &[Params],
     law: C,
     friction: F,
     reference: R,
-    mut source: NoiseSource<'_>,
-    recorder: &mut Rec,
-) -> (Metrics, Status) {
-    let h = p.h;
-    let n_steps = p.n_steps();
-    let noise_on = !matches!(source, NoiseSource::Off);
-    let sampled = p.mode == Mode::Sampled;
-    let steps_per_control = p.steps_per_control();
-    let control_period = steps_per_control as f64 * h;
+    mut sources: Vec<NoiseSource<'_>>,
+    recorders: &mut [Rec],
+) -> Vec<(Metrics, Status)> {
+    let runs = ps.len();
+    let p0 = &ps[0];
+    let h = p0.h;
+    let n_steps = p0.n_steps();
+    let noisy: Vec<bool> = sources.iter().map(|s| !matches!(s, NoiseSource::Off)).collect();
+    let any_noise = noisy.iter().any(|x| *x);
+    let sampled = p0.mode == Mode::Sampled;
+    let steps_per_control = p0.steps_per_control();
+    let control_period = T::splat(steps_per_control as f64 * h);
 
-    let mut cl = ClosedLoop { plant: Plant::new(p, friction), law, reference, noise: [0.0, 0.0], held_u: None };
-    let mut acc = MetricsAccumulator::new(p.t_event, p.sigma_band, p.s_band);
-    let mut y = State::new(p.x1_0, p.x2_0, 0.0);
+    let mut cl = ClosedLoop { plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
+    let mut acc: Vec<MetricsAccumulator> = ps.iter().map(|p| MetricsAccumulator::new(p.t_event, p.sigma_band, p.s_band)).collect();
+    let mut y = State::new(per_lane(ps, |p| p.x1_0), per_lane(ps, |p| p.x2_0), T::splat(0.0));
     let mut next_noise = 0usize;
-    let mut last_rates = ControlRates { z_dot: 0.0, s: f64::NAN, sigma: f64::NAN };
-    let mut status = Status::Completed;
+    let nan = T::splat(f64::NAN);
+    let mut last_rates = ControlRates { z_dot: T::splat(0.0), s: nan, sigma: nan };
+    let mut status = vec![Status::Completed; runs];
+    let mut alive = vec![true; runs];
+    let mut n_alive = runs;
+    let mut drawn = [[0.0f64; 2]; 4];
 
     for n in 0..=n_steps {
         let t = n as f64 * h;
-        if noise_on {
-            let k = sample_index(t, p.noise_period);
+        if any_noise {
+            let k = sample_index(t, p0.noise_period);
             while next_noise <= k {
-                cl.noise = source.next_sample(next_noise);
-                recorder.record_noise(next_noise, cl.noise);
+                for i in 0..runs {
+                    drawn[i] = sources[i].next_sample(next_noise);
+                    if noisy[i] {
+                        recorders[i].record_noise(next_noise, drawn[i]);
+                    }
+                }
+                cl.noise = [T::from_fn(|i| drawn[i.min(runs - 1)][0]), T::from_fn(|i| drawn[i.min(runs - 1)][1])];
                 next_noise += 1;
             }
         }
@@ -300,32 +396,36 @@ fn run_loop<C: ControlLaw, F: FrictionLaw, R: Reference, Rec: Recorder>(
         }
         let ev = cl.evaluate(t, &y);
         let rates = if sampled { last_rates } else { ev.rates };
-        if !(ev.u.is_finite() && ev.accel.is_finite() && y[2].is_finite()) {
-            status = Status::Diverged { t };
-            break;
+        for i in 0..runs {
+            if !alive[i] {
+                continue;
+            }
+            let (u, accel, z) = (ev.u.lane(i), ev.accel.lane(i), y[2].lane(i));
+            if !(u.is_finite() && accel.is_finite() && z.is_finite()) {
+                status[i] = Status::Diverged { t };
+                alive[i] = false;
+                n_alive -= 1;
+                continue;
+            }
+            let r = &ev.reference;
+            let reference = ReferenceSample { x1d: r.x1d.lane(i), x2d: r.x2d.lane(i), x2d_dot: r.x2d_dot.lane(i), x2d_ddot: r.x2d_ddot.lane(i) };
+            let (x1, s, sigma) = (y[0].lane(i), rates.s.lane(i), rates.sigma.lane(i));
+            let e1 = x1 - reference.x1d;
+            recorders[i].record(&Sample { t, x1, x2: y[1].lane(i), u, reference, e1, s, sigma, accel });
+            acc[i].push(t, e1, u, s, sigma);
         }
-        let e1 = y[0] - ev.reference.x1d;
-        recorder.record(&Sample {
-            t,
-            x1: y[0],
-            x2: y[1],
-            u: ev.u,
-            reference: ev.reference,
-            e1,
-            s: rates.s,
-            sigma: rates.sigma,
-            accel: ev.accel,
-        });
-        acc.push(t, e1, ev.u, rates.s, rates.sigma);
-        if n == n_steps {
+        if n_alive == 0 || n == n_steps {
             break;
         }
         let y_next = bs3_step_with_k1(&mut cl, t, &y, h, &ev.dy);
-        if !y_next.iter().all(|v| v.is_finite()) {
-            status = Status::Diverged { t: (n + 1) as f64 * h };
-            break;
+        for i in 0..runs {
+            if alive[i] && !(y_next[0].lane(i).is_finite() && y_next[1].lane(i).is_finite() && y_next[2].lane(i).is_finite()) {
+                status[i] = Status::Diverged { t: (n + 1) as f64 * h };
+                alive[i] = false;
+                n_alive -= 1;
+            }
         }
         y = y_next;
     }
-    (acc.finish(status == Status::Completed), status)
+    (0..runs).map(|i| (acc[i].finish(status[i] == Status::Completed), status[i])).collect()
 }

@@ -8,17 +8,17 @@ use nalgebra::SVector;
 
 /// The plant alone with the base held at a constant displacement `u`.
 struct HeldBase<F> {
-    plant: Plant<F>,
+    plant: Plant<f64, F>,
     u: f64,
 }
 
-impl<F: FrictionLaw> OdeSystem<2> for HeldBase<F> {
+impl<F: FrictionLaw<f64>> OdeSystem<2> for HeldBase<F> {
     fn rhs(&mut self, t: f64, y: &SVector<f64, 2>) -> SVector<f64, 2> {
         SVector::<f64, 2>::new(y[1], self.plant.acceleration(t, y[0], y[1], self.u))
     }
 }
 
-fn plant<F: FrictionLaw>(friction: F) -> Plant<F> {
+fn plant<F: FrictionLaw<f64>>(friction: F) -> Plant<f64, F> {
     let mut p = Params::default();
     p.d_amp = 0.0;
     Plant::new(&p, friction)

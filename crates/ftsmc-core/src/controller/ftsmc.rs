@@ -2,40 +2,40 @@
 //! by MODEL.md "FTSMC".
 
 use super::{ControlLaw, ControlRates, Measurement};
-use crate::math::{pow, sgn, sig};
-use crate::params::{AccelSource, Params, PhiSdot};
+use crate::lanes::Real;
+use crate::params::{AccelSource, PhiSdot};
 
 /// FTSMC gains, the controller's nominal model and the two readings of eqs. 7–8.
 ///
 /// Its state is `u` itself (u(0) = 0), driven by u̇ of eq. 8.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Ftsmc {
+pub struct Ftsmc<T = f64> {
     /// Surface gain on e1 (eq. 6).
-    pub c1: f64,
+    pub c1: T,
     /// Surface gain on e2 (eq. 6), ≠ 0.
-    pub c2: f64,
+    pub c2: T,
     /// λ (eq. 7).
-    pub lam: f64,
+    pub lam: T,
     /// μ, the terminal gain of eq. 7.
-    pub mu: f64,
+    pub mu: T,
     /// η, 0 < η < 1 (eqs. 7–8).
-    pub eta: f64,
+    pub eta: T,
     /// κ (eq. 8).
-    pub kappa: f64,
+    pub kappa: T,
     /// γ (eq. 8).
-    pub gamma: f64,
+    pub gamma: T,
     /// χ (eqs. 8–9).
-    pub chi: f64,
+    pub chi: T,
     /// Clamp of |s| in Φ.
-    pub s_min: f64,
+    pub s_min: T,
     /// `s_min^(η−1)`, Φ's power while |s| < s_min.
-    pub s_min_pow: f64,
+    pub s_min_pow: T,
     /// `a = k̂/m̂`.
-    pub a: f64,
+    pub a: T,
     /// `μ̂·g`.
-    pub mu_hat_g: f64,
+    pub mu_hat_g: T,
     /// `m̂/(k̂·c2)`, the factor of eq. 8.
-    pub gain: f64,
+    pub gain: T,
     /// Where σ's acceleration comes from.
     pub accel: AccelSource,
     /// Which ṡ multiplies Φ.
@@ -44,52 +44,31 @@ pub struct Ftsmc {
 
 /// Every intermediate quantity of the FTSMC at one instant (MODEL.md "FTSMC").
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FtsmcTerms {
+pub struct FtsmcTerms<T = f64> {
     /// `f̂ = −a·x1m − μ̂·g·sgn(x2m)`.
-    pub f_hat: f64,
+    pub f_hat: T,
     /// `ê2 = f̂ − ẋ2d − a·u`.
-    pub e2_hat: f64,
+    pub e2_hat: T,
     /// `s = c1·e1 + c2·e2` (eq. 6).
-    pub s: f64,
+    pub s: T,
     /// `ŝ' = c1·e2 + c2·ê2`.
-    pub s_dot_model: f64,
+    pub s_dot_model: T,
     /// `ṡ = c1·e2 + c2·(A − ẋ2d)`.
-    pub s_dot: f64,
+    pub s_dot: T,
     /// `σ = ṡ + λ·s + μ·sig(s, η)` (eq. 7).
-    pub sigma: f64,
+    pub sigma: T,
     /// `Φ = λ + μ·η·max(|s|, s_min)^(η−1)`.
-    pub phi: f64,
+    pub phi: T,
     /// `u̇` (eq. 8).
-    pub u_dot: f64,
+    pub u_dot: T,
 }
 
-impl Ftsmc {
-    /// The FTSMC of `p`'s gains, nominal model (`m_hat`, `k_hat`, `mu_hat`, `g`) and readings.
-    pub fn new(p: &Params) -> Self {
-        Ftsmc {
-            c1: p.c1,
-            c2: p.c2,
-            lam: p.lam,
-            mu: p.mu,
-            eta: p.eta,
-            kappa: p.kappa,
-            gamma: p.gamma,
-            chi: p.chi,
-            s_min: p.s_min,
-            s_min_pow: pow(p.s_min, p.eta - 1.0),
-            a: p.k_hat / p.m_hat,
-            mu_hat_g: p.mu_hat * p.g,
-            gain: p.m_hat / (p.k_hat * p.c2),
-            accel: p.accel,
-            phi_sdot: p.phi_sdot,
-        }
-    }
-
+impl<T: Real> Ftsmc<T> {
     /// All terms of the law at output `u` with measurement `m` and true acceleration `true_accel`.
-    #[inline]
-    pub fn terms(&self, u: f64, m: &Measurement, true_accel: f64) -> FtsmcTerms {
+    #[inline(always)]
+    pub fn terms(&self, u: T, m: &Measurement<T>, true_accel: T) -> FtsmcTerms<T> {
         let r = &m.reference;
-        let f_hat = -self.a * m.x1m - self.mu_hat_g * sgn(m.x2m);
+        let f_hat = -self.a * m.x1m - self.mu_hat_g * m.x2m.sgn();
         let e2_hat = f_hat - r.x2d_dot - self.a * u;
         let f_dot = -self.a * m.x2m;
         let s = self.c1 * m.e1 + self.c2 * m.e2;
@@ -100,10 +79,10 @@ impl Ftsmc {
         };
         // |s|^η serves both sig(s, η) and, divided by |s|, Φ's |s|^(η−1): one pow instead of two.
         let abs_s = s.abs();
-        let s_pow = pow(abs_s, self.eta);
-        let sigma = s_dot + self.lam * s + self.mu * (sgn(s) * s_pow);
+        let s_pow = abs_s.pow(self.eta);
+        let sigma = s_dot + self.lam * s + self.mu * (s.sgn() * s_pow);
         // max(|s|, s_min)^(η−1), NaN kept (a NaN s falls to the division).
-        let phi_pow = if abs_s < self.s_min { self.s_min_pow } else { s_pow / abs_s };
+        let phi_pow = T::select(abs_s.lt(self.s_min), self.s_min_pow, s_pow / abs_s);
         let phi = self.lam + self.mu * self.eta * phi_pow;
         let s_phi = match self.phi_sdot {
             PhiSdot::Model => s_dot_model,
@@ -112,22 +91,22 @@ impl Ftsmc {
         let u_dot = self.gain
             * (self.c1 * e2_hat
                 + self.c2 * (f_dot - r.x2d_ddot)
-                + self.kappa * sig(sigma, self.eta)
+                + self.kappa * (sigma.sgn() * sigma.abs().pow(self.eta))
                 + self.gamma * sigma
-                + self.chi * sgn(sigma)
+                + self.chi * sigma.sgn()
                 + s_phi * phi);
         FtsmcTerms { f_hat, e2_hat, s, s_dot_model, s_dot, sigma, phi, u_dot }
     }
 }
 
-impl ControlLaw for Ftsmc {
-    #[inline]
-    fn output(&self, z: f64, _m: &Measurement) -> f64 {
+impl<T: Real> ControlLaw<T> for Ftsmc<T> {
+    #[inline(always)]
+    fn output(&self, z: T, _m: &Measurement<T>) -> T {
         z
     }
 
-    #[inline]
-    fn rates(&self, _z: f64, u: f64, m: &Measurement, true_accel: f64) -> ControlRates {
+    #[inline(always)]
+    fn rates(&self, _z: T, u: T, m: &Measurement<T>, true_accel: T) -> ControlRates<T> {
         let t = self.terms(u, m, true_accel);
         ControlRates { z_dot: t.u_dot, s: t.s, sigma: t.sigma }
     }

@@ -22,7 +22,7 @@ use serde::Deserialize;
 use crate::error::Error;
 use crate::metrics::Metrics;
 use crate::params::{ControllerKind, Kind, PaperRun, Params, Value, VOCABULARY};
-use crate::simulate::{run_with, NoiseInput, Status};
+use crate::simulate::{run_batch, run_with, BatchKey, NoiseInput, Status};
 
 /// Largest number of runs a sweep may have.
 pub const MAX_RUNS: u64 = 1 << 40;
@@ -476,22 +476,55 @@ impl Sweep {
         RunConfig { params, controller, noise_key: j, point: p, noise_seed: k, values }
     }
 
-    /// Run `i` for its metrics.
+    /// Run `i` alone for its metrics (the scalar path).
     pub fn run(&self, i: u64) -> Row {
         let c = self.config(i);
-        let (status, metrics, message) = match run_with(&c.params, c.controller, NoiseInput::Seeded { seed: self.spec.seed, run: c.noise_key }, &mut ()) {
-            Ok((m, Status::Completed)) => (RunStatus::Completed, m.values(), String::new()),
-            Ok((m, Status::Diverged { t })) => (RunStatus::Diverged(t), m.values(), String::new()),
-            Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
-        };
-        Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message }
+        let outcome = run_with(&c.params, c.controller, NoiseInput::Seeded { seed: self.spec.seed, run: c.noise_key }, &mut ());
+        row(i, c, outcome)
     }
 
     /// Runs `start..end` in parallel on `pool`, rows in index order.
+    ///
+    /// Runs that share a [`BatchKey`] go four at a time through the lanes of one
+    /// batch ([`run_batch`]); a row is bit-identical to [`Sweep::run`] of its index.
     pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Vec<Row> {
         let end = end.min(self.n_runs);
-        pool.install(|| (start..end).into_par_iter().map(|i| self.run(i)).collect())
+        pool.install(|| {
+            let configs: Vec<(u64, RunConfig)> = (start..end).into_par_iter().map(|i| (i, self.config(i))).collect();
+            // Group by batch key, in index order within a group, four to a batch.
+            let mut groups: BTreeMap<BatchKey, Vec<usize>> = BTreeMap::new();
+            for (k, (_, c)) in configs.iter().enumerate() {
+                groups.entry(BatchKey::of(&c.params, c.controller)).or_default().push(k);
+            }
+            let batches: Vec<&[usize]> = groups.values().flat_map(|members| members.chunks(4)).collect();
+            let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
+            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|batch| self.run_members(&configs, batch)).collect();
+            for (k, r) in done.into_iter().flatten() {
+                rows[k] = Some(r);
+            }
+            rows.into_iter().map(|r| r.expect("every run is in one batch")).collect()
+        })
     }
+
+    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize]) -> Vec<(usize, Row)> {
+        let ps: Vec<Params> = batch.iter().map(|&k| configs[k].1.params.clone()).collect();
+        let noise: Vec<NoiseInput<'_>> = batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect();
+        let controller = configs[batch[0]].1.controller;
+        match run_batch(&ps, controller, &noise) {
+            Ok(outcomes) => batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect(),
+            // A run failing its checks fails the batch: run each member alone, so each says why.
+            Err(_) => batch.iter().map(|&k| (k, self.run(configs[k].0))).collect(),
+        }
+    }
+}
+
+fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), Error>) -> Row {
+    let (status, metrics, message) = match outcome {
+        Ok((m, Status::Completed)) => (RunStatus::Completed, m.values(), String::new()),
+        Ok((m, Status::Diverged { t })) => (RunStatus::Diverged(t), m.values(), String::new()),
+        Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
+    };
+    Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message }
 }
 
 /// The metric names of a row's `metrics`, in order.
@@ -554,8 +587,12 @@ mod tests {
             assert_eq!(x.values, y.values);
             assert_eq!(x.metrics.map(f64::to_bits), y.metrics.map(f64::to_bits));
         }
-        let alone = s.run(29);
-        assert_eq!(alone.metrics.map(f64::to_bits), a[29].metrics.map(f64::to_bits));
+        // The batched rows are bit-identical to each run computed alone on the scalar path.
+        for x in &a {
+            let alone = s.run(x.index);
+            assert_eq!(alone.metrics.map(f64::to_bits), x.metrics.map(f64::to_bits), "run {}", x.index);
+            assert_eq!(alone.status, x.status);
+        }
     }
 
     #[test]

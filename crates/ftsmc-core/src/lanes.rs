@@ -1,0 +1,237 @@
+//! The number type of the closed loop: one run (`f64`) or a batch of runs in
+//! lanes ([`F64x4`]), with the same operations in the same order per lane.
+//!
+//! Everything the closed loop computes per run is written once, generic over
+//! [`Real`]. A lane of an `F64x4` therefore goes through exactly the IEEE
+//! operations the `f64` path performs, and a run's numbers are bit-identical
+//! whichever path, batch or lane computed it. Branches become selects; `pow` is
+//! [`crate::math::pow_kernel`] lane by lane.
+
+use core::fmt::Debug;
+use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+use crate::math::{pow_core, pow_fast_domain, pow_kernel};
+use crate::params::Params;
+
+/// One parameter of a batch of runs, lane by lane; lanes past the last run repeat it.
+#[inline]
+pub fn per_lane<T: Real>(runs: &[Params], f: impl Fn(&Params) -> f64) -> T {
+    T::from_fn(|i| f(&runs[i.min(runs.len() - 1)]))
+}
+
+/// A real number type of the closed loop: `f64`, or several runs' values side by side.
+pub trait Real:
+    Copy
+    + Debug
+    + PartialEq
+    + 'static
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
+{
+    /// A per-lane condition.
+    type Mask: Copy;
+    /// Number of lanes.
+    const LANES: usize;
+    /// Every lane `x`.
+    fn splat(x: f64) -> Self;
+    /// Lane `i`.
+    fn lane(self, i: usize) -> f64;
+    /// Lanes from a function of the lane index.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// `|x|`.
+    fn abs(self) -> Self;
+    /// `a > b`.
+    fn gt(self, b: Self) -> Self::Mask;
+    /// `a < b`.
+    fn lt(self, b: Self) -> Self::Mask;
+    /// `a >= b`.
+    fn ge(self, b: Self) -> Self::Mask;
+    /// `if mask { a } else { b }`, lane by lane.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// `x^y` by [`pow_kernel`], lane by lane.
+    fn pow(self, y: Self) -> Self;
+    /// `sgn(x)`: −1, 0, +1; NaN stays NaN (as [`crate::math::sgn`]).
+    #[inline(always)]
+    fn sgn(self) -> Self {
+        let zero = Self::splat(0.0);
+        Self::select(self.gt(zero), Self::splat(1.0), Self::select(self.lt(zero), Self::splat(-1.0), self * zero))
+    }
+    /// Whether every lane is finite.
+    fn all_finite(self) -> bool;
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    const LANES: usize = 1;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn lane(self, _i: usize) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> bool {
+        self > b
+    }
+    #[inline(always)]
+    fn lt(self, b: Self) -> bool {
+        self < b
+    }
+    #[inline(always)]
+    fn ge(self, b: Self) -> bool {
+        self >= b
+    }
+    #[inline(always)]
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn pow(self, y: Self) -> Self {
+        pow_kernel(self, y)
+    }
+    #[inline(always)]
+    fn all_finite(self) -> bool {
+        self.is_finite()
+    }
+}
+
+/// Four runs' values side by side (structure of arrays).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct F64x4(pub [f64; 4]);
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
+        impl $tr for F64x4 {
+            type Output = F64x4;
+            #[inline(always)]
+            fn $f(self, b: F64x4) -> F64x4 {
+                F64x4([self.0[0] $op b.0[0], self.0[1] $op b.0[1], self.0[2] $op b.0[2], self.0[3] $op b.0[3]])
+            }
+        }
+        impl $tra for F64x4 {
+            #[inline(always)]
+            fn $fa(&mut self, b: F64x4) {
+                *self = *self $op b;
+            }
+        }
+    };
+}
+lanewise!(Add, add, +, AddAssign, add_assign);
+lanewise!(Sub, sub, -, SubAssign, sub_assign);
+lanewise!(Mul, mul, *, MulAssign, mul_assign);
+
+impl Div for F64x4 {
+    type Output = F64x4;
+    #[inline(always)]
+    fn div(self, b: F64x4) -> F64x4 {
+        F64x4([self.0[0] / b.0[0], self.0[1] / b.0[1], self.0[2] / b.0[2], self.0[3] / b.0[3]])
+    }
+}
+
+impl Neg for F64x4 {
+    type Output = F64x4;
+    #[inline(always)]
+    fn neg(self) -> F64x4 {
+        F64x4([-self.0[0], -self.0[1], -self.0[2], -self.0[3]])
+    }
+}
+
+impl Real for F64x4 {
+    type Mask = [bool; 4];
+    const LANES: usize = 4;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F64x4([x; 4])
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        F64x4(core::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        F64x4(self.0.map(f64::abs))
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> [bool; 4] {
+        core::array::from_fn(|i| self.0[i] > b.0[i])
+    }
+    #[inline(always)]
+    fn lt(self, b: Self) -> [bool; 4] {
+        core::array::from_fn(|i| self.0[i] < b.0[i])
+    }
+    #[inline(always)]
+    fn ge(self, b: Self) -> [bool; 4] {
+        core::array::from_fn(|i| self.0[i] >= b.0[i])
+    }
+    #[inline(always)]
+    fn select(mask: [bool; 4], a: Self, b: Self) -> Self {
+        F64x4(core::array::from_fn(|i| if mask[i] { a.0[i] } else { b.0[i] }))
+    }
+    #[inline(always)]
+    fn pow(self, y: Self) -> Self {
+        // The branch-free core on all lanes, then the slow path for lanes it does not cover:
+        // per lane, the very operations pow_kernel performs.
+        let mut out = [0.0; 4];
+        let mut all_ok = true;
+        for i in 0..4 {
+            let (v, ok) = pow_core(self.0[i], y.0[i]);
+            out[i] = v;
+            all_ok &= ok & pow_fast_domain(self.0[i], y.0[i]);
+        }
+        if !all_ok {
+            for i in 0..4 {
+                out[i] = pow_kernel(self.0[i], y.0[i]);
+            }
+        }
+        F64x4(out)
+    }
+    #[inline(always)]
+    fn all_finite(self) -> bool {
+        self.0.iter().all(|x| x.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_compute_what_f64_computes() {
+        let xs = [0.0, -0.0, 1e-300, 5e-324, 0.37, 2.5, f64::NAN, f64::INFINITY, -3.0, 1e-4];
+        for w in xs.windows(4) {
+            let v = F64x4([w[0], w[1], w[2], w[3]]);
+            let y = F64x4([0.6, -0.4, 0.6, 0.3]);
+            let p = v.abs().pow(y);
+            let s = v.sgn();
+            for i in 0..4 {
+                assert_eq!(p.0[i].to_bits(), pow_kernel(w[i].abs(), y.0[i]).to_bits());
+                assert_eq!(s.0[i].to_bits(), crate::math::sgn(w[i]).to_bits(), "{}", w[i]);
+            }
+        }
+    }
+}
