@@ -22,6 +22,7 @@ pub mod analytic;
 pub mod controller;
 pub mod error;
 pub mod friction;
+pub mod grid;
 pub mod integrator;
 pub mod lanes;
 pub mod math;

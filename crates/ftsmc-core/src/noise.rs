@@ -39,17 +39,19 @@ pub fn keyed_rng(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> ChaCha8Rn
 #[derive(Debug, Clone)]
 pub struct NormalStream {
     rng: ChaCha8Rng,
+    /// The second normal of the last Box–Muller pair, not yet handed out.
+    spare: Option<f64>,
 }
 
 impl NormalStream {
     /// The stream of channel `channel` of run `run` under `seed`.
     pub fn new(seed: u64, run: u64, channel: u64) -> Self {
-        NormalStream { rng: keyed_rng(seed, run, *b"ftsmc-n1", channel) }
+        NormalStream { rng: keyed_rng(seed, run, *b"ftsmc-n1", channel), spare: None }
     }
 
     /// A stream keyed like [`NormalStream::new`] but under another domain `tag`.
     pub fn with_tag(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> Self {
-        NormalStream { rng: keyed_rng(seed, index, tag, channel) }
+        NormalStream { rng: keyed_rng(seed, index, tag, channel), spare: None }
     }
 
     /// The next uniform number in [0, 1) (53 random bits).
@@ -62,11 +64,18 @@ impl NormalStream {
         self.rng.next_u64()
     }
 
-    /// The next N(0,1) number (Box–Muller on two 53-bit uniforms; libm's log and cos).
+    /// The next N(0,1) number: Box–Muller on two 53-bit uniforms (libm's log and
+    /// sincos) gives two, handed out in turn (cosine first).
     pub fn next_normal(&mut self) -> f64 {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
         let u1 = 1.0 - self.next_uniform(); // (0, 1]
         let u2 = self.next_uniform(); // [0, 1)
-        libm::sqrt(-2.0 * libm::log(u1)) * libm::cos(core::f64::consts::TAU * u2)
+        let radius = libm::sqrt(-2.0 * libm::log(u1));
+        let (s, c) = libm::sincos(core::f64::consts::TAU * u2);
+        self.spare = Some(radius * s);
+        radius * c
     }
 }
 

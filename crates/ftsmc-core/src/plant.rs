@@ -62,17 +62,23 @@ impl<T: Real, F: FrictionLaw<T>> Plant<T, F> {
         T::select(T::splat(t).ge(self.t_m), self.mass0 + self.dm, self.mass0)
     }
 
-    /// `F_d(t) = A_d·sin(ω_d·t)·[t ≥ t_d]`, N.
+    /// `F_d(t) = A_d·sin(ω_d·t)·[t ≥ t_d]`, N, given `sin(ω_d·t)`.
     #[inline(always)]
-    pub fn disturbance(&self, t: f64) -> T {
-        T::select(T::splat(t).ge(self.d_on), self.d_amp * T::splat(sin(self.d_omega * t)), T::splat(0.0))
+    pub fn disturbance(&self, t: f64, sin_wt: f64) -> T {
+        T::select(T::splat(t).ge(self.d_on), self.d_amp * T::splat(sin_wt), T::splat(0.0))
     }
 
     /// `ẋ2 = (F_a + F_f)/m` with `F_a = −k·x1 − k·u + F_d(t)`.
     #[inline(always)]
     pub fn acceleration(&self, t: f64, x1: T, x2: T, u: T) -> T {
+        self.acceleration_with(t, sin(self.d_omega * t), x1, x2, u)
+    }
+
+    /// [`Plant::acceleration`] given `sin(ω_d·t)` from a shared time grid.
+    #[inline(always)]
+    pub fn acceleration_with(&self, t: f64, sin_wt: f64, x1: T, x2: T, u: T) -> T {
         let m = self.mass(t);
-        let f_applied = -self.k * x1 - self.k * u + self.disturbance(t);
+        let f_applied = -self.k * x1 - self.k * u + self.disturbance(t, sin_wt);
         (f_applied + self.friction.force(x2, f_applied, m, self.g)) / m
     }
 }

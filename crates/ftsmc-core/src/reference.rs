@@ -20,6 +20,13 @@ pub struct ReferenceSample<T = f64> {
 pub trait Reference<T: Real> {
     /// The reference and its derivatives at `t`.
     fn sample(&self, t: f64) -> ReferenceSample<T>;
+
+    /// The same, given `(sin ωt, cos ωt)` of the reference's frequency already computed
+    /// on a shared time grid ([`crate::grid::TimeGrid`]); a reference that is not a
+    /// sinusoid ignores them.
+    fn sample_with(&self, t: f64, _sin_cos: (f64, f64)) -> ReferenceSample<T> {
+        self.sample(t)
+    }
 }
 
 /// `x1d = A_r·sin(ω_r·t)`, the paper's reference (0.02 m, 1 rad/s). A batch shares ω_r.
@@ -34,7 +41,12 @@ pub struct Sinusoid<T = f64> {
 impl<T: Real> Reference<T> for Sinusoid<T> {
     #[inline(always)]
     fn sample(&self, t: f64) -> ReferenceSample<T> {
-        let (s, c) = (T::splat(sin(self.omega * t)), T::splat(cos(self.omega * t)));
+        self.sample_with(t, (sin(self.omega * t), cos(self.omega * t)))
+    }
+
+    #[inline(always)]
+    fn sample_with(&self, _t: f64, (sin_wt, cos_wt): (f64, f64)) -> ReferenceSample<T> {
+        let (s, c) = (T::splat(sin_wt), T::splat(cos_wt));
         let w = T::splat(self.omega);
         ReferenceSample {
             x1d: self.amp * s,

@@ -19,7 +19,8 @@ use crate::error::Error;
 use crate::friction::{FrictionLaw, Karnopp, SignFriction};
 use crate::integrator::{bs3_step_with_k1, OdeSystem};
 use crate::lanes::{per_lane, F64x4, Real};
-use crate::math::pow_kernel;
+use crate::grid::TimeGrid;
+use crate::math::{pow_kernel, sin};
 use crate::metrics::{Metrics, MetricsAccumulator};
 use crate::noise::{sample_index, NoiseSource};
 use crate::params::{AccelSource, ControllerKind, FrictionKind, Mode, Params, PhiSdot};
@@ -168,7 +169,11 @@ struct Evaluation<T> {
 }
 
 /// The closed loop as an ODE system `ẏ = F(t, y)`.
-struct ClosedLoop<T, C, F, R> {
+struct ClosedLoop<'g, T, C, F, R> {
+    /// Shared sines and cosines, if a sweep provided them.
+    grid: Option<&'g TimeGrid>,
+    /// The step being integrated (to look stage times up in `grid`).
+    step: usize,
     plant: Plant<T, F>,
     law: C,
     reference: R,
@@ -178,20 +183,24 @@ struct ClosedLoop<T, C, F, R> {
     held_u: Option<T>,
 }
 
-impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> ClosedLoop<T, C, F, R> {
+impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> ClosedLoop<'_, T, C, F, R> {
     #[inline(always)]
     fn evaluate(&self, t: f64, y: &State<T>) -> Evaluation<T> {
-        let reference = self.reference.sample(t);
+        let shared = self.grid.and_then(|g| g.at(self.step, t));
+        let (reference, sin_d) = match shared {
+            Some([sr, cr, sd]) => (self.reference.sample_with(t, (sr, cr)), sd),
+            None => (self.reference.sample(t), sin(self.plant.d_omega * t)),
+        };
         let m = Measurement::new(y[0], y[1], self.noise, reference);
         match self.held_u {
             None => {
                 let u = self.law.output(y[2], &m);
-                let accel = self.plant.acceleration(t, y[0], y[1], u);
+                let accel = self.plant.acceleration_with(t, sin_d, y[0], y[1], u);
                 let rates = self.law.rates(y[2], u, &m, accel);
                 Evaluation { dy: State::new(y[1], accel, rates.z_dot), u, accel, reference, rates }
             }
             Some(u) => {
-                let accel = self.plant.acceleration(t, y[0], y[1], u);
+                let accel = self.plant.acceleration_with(t, sin_d, y[0], y[1], u);
                 let nan = T::splat(f64::NAN);
                 let rates = ControlRates { z_dot: T::splat(0.0), s: nan, sigma: nan };
                 Evaluation { dy: State::new(y[1], accel, T::splat(0.0)), u, accel, reference, rates }
@@ -200,7 +209,7 @@ impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> ClosedLoop<T
     }
 }
 
-impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> OdeSystem<3, T> for ClosedLoop<T, C, F, R> {
+impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> OdeSystem<3, T> for ClosedLoop<'_, T, C, F, R> {
     #[inline(always)]
     fn rhs(&mut self, t: f64, y: &State<T>) -> State<T> {
         self.evaluate(t, y).dy
@@ -246,7 +255,7 @@ pub fn run_with<Rec: Recorder>(
 ) -> Result<(Metrics, Status), Error> {
     p.validate()?;
     let source = noise_source(p, noise)?;
-    let mut out = dispatch::<f64, Rec>(core::slice::from_ref(p), controller, vec![source], core::slice::from_mut(recorder));
+    let mut out = dispatch::<f64, Rec>(core::slice::from_ref(p), controller, vec![source], core::slice::from_mut(recorder), None);
     Ok(out.pop().expect("one run in, one out"))
 }
 
@@ -280,11 +289,12 @@ impl BatchKey {
     }
 }
 
-/// Run up to four checked runs that share a [`BatchKey`] side by side, for their metrics.
+/// Run up to four checked runs that share a [`BatchKey`] side by side, for their metrics,
+/// looking sines and cosines up in `grid` (built from any of them) when given.
 ///
 /// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
 /// Panics if the runs do not share a key or there are more than four (callers group them).
-pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>]) -> Result<Vec<(Metrics, Status)>, Error> {
+pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>], grid: Option<&TimeGrid>) -> Result<Vec<(Metrics, Status)>, Error> {
     assert!(!ps.is_empty() && ps.len() <= F64x4::LANES && ps.len() == noise.len());
     let key = BatchKey::of(&ps[0], controller);
     assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
@@ -294,18 +304,44 @@ pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<
         sources.push(noise_source(p, *n)?);
     }
     let mut recorders: Vec<()> = vec![(); ps.len()];
-    Ok(dispatch::<F64x4, ()>(ps, controller, sources, &mut recorders))
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2, checked just above.
+        return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) });
+    }
+    Ok(dispatch::<F64x4, ()>(ps, controller, sources, &mut recorders, grid))
+}
+
+/// [`dispatch`] on four lanes compiled for AVX2. The IEEE operations per lane are
+/// the same as on any other path (Rust never fuses a multiply and an add), so the
+/// numbers are too; only the instructions that carry them are wider.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dispatch_avx2(
+    ps: &[Params],
+    controller: ControllerKind,
+    sources: Vec<NoiseSource<'_>>,
+    recorders: &mut [()],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
+    dispatch::<F64x4, ()>(ps, controller, sources, recorders, grid)
 }
 
 #[inline(always)]
-fn dispatch<T: Real, Rec: Recorder>(ps: &[Params], controller: ControllerKind, sources: Vec<NoiseSource<'_>>, recorders: &mut [Rec]) -> Vec<(Metrics, Status)> {
+fn dispatch<T: Real, Rec: Recorder>(
+    ps: &[Params],
+    controller: ControllerKind,
+    sources: Vec<NoiseSource<'_>>,
+    recorders: &mut [Rec],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
     let p0 = &ps[0];
     let reference = Sinusoid::<T> { amp: per_lane(ps, |p| p.r_amp), omega: p0.r_omega };
     match (controller, p0.friction) {
-        (ControllerKind::Ftsmc, FrictionKind::Karnopp) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), karnopp(ps), reference, sources, recorders),
-        (ControllerKind::Ftsmc, FrictionKind::Sign) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), sign(ps), reference, sources, recorders),
-        (ControllerKind::Pid, FrictionKind::Karnopp) => run_loop(ps, pid(ps), karnopp(ps), reference, sources, recorders),
-        (ControllerKind::Pid, FrictionKind::Sign) => run_loop(ps, pid(ps), sign(ps), reference, sources, recorders),
+        (ControllerKind::Ftsmc, FrictionKind::Karnopp) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), karnopp(ps), reference, sources, recorders, grid),
+        (ControllerKind::Ftsmc, FrictionKind::Sign) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), sign(ps), reference, sources, recorders, grid),
+        (ControllerKind::Pid, FrictionKind::Karnopp) => run_loop(ps, pid(ps), karnopp(ps), reference, sources, recorders, grid),
+        (ControllerKind::Pid, FrictionKind::Sign) => run_loop(ps, pid(ps), sign(ps), reference, sources, recorders, grid),
     }
 }
 
@@ -350,6 +386,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     reference: R,
     mut sources: Vec<NoiseSource<'_>>,
     recorders: &mut [Rec],
+    grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
     let runs = ps.len();
     let p0 = &ps[0];
@@ -361,7 +398,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let steps_per_control = p0.steps_per_control();
     let control_period = T::splat(steps_per_control as f64 * h);
 
-    let mut cl = ClosedLoop { plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
+    let mut cl = ClosedLoop { grid, step: 0, plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
     let mut acc: Vec<MetricsAccumulator> = ps.iter().map(|p| MetricsAccumulator::new(p.t_event, p.sigma_band, p.s_band)).collect();
     let mut y = State::new(per_lane(ps, |p| p.x1_0), per_lane(ps, |p| p.x2_0), T::splat(0.0));
     let mut next_noise = 0usize;
@@ -374,6 +411,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
 
     for n in 0..=n_steps {
         let t = n as f64 * h;
+        cl.step = n;
         if any_noise {
             let k = sample_index(t, p0.noise_period);
             while next_noise <= k {

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::error::Error;
+use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
 use crate::params::{ControllerKind, Kind, PaperRun, Params, Value, VOCABULARY};
 use crate::simulate::{run_batch, run_with, BatchKey, NoiseInput, Status};
@@ -496,9 +497,10 @@ impl Sweep {
             for (k, (_, c)) in configs.iter().enumerate() {
                 groups.entry(BatchKey::of(&c.params, c.controller)).or_default().push(k);
             }
-            let batches: Vec<&[usize]> = groups.values().flat_map(|members| members.chunks(4)).collect();
+            let grids: BTreeMap<BatchKey, TimeGrid> = groups.iter().map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params))).collect();
+            let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(4).map(move |b| (key, b))).collect();
             let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
-            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|batch| self.run_members(&configs, batch)).collect();
+            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, &grids[*key])).collect();
             for (k, r) in done.into_iter().flatten() {
                 rows[k] = Some(r);
             }
@@ -506,11 +508,11 @@ impl Sweep {
         })
     }
 
-    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize]) -> Vec<(usize, Row)> {
+    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: &TimeGrid) -> Vec<(usize, Row)> {
         let ps: Vec<Params> = batch.iter().map(|&k| configs[k].1.params.clone()).collect();
         let noise: Vec<NoiseInput<'_>> = batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect();
         let controller = configs[batch[0]].1.controller;
-        match run_batch(&ps, controller, &noise) {
+        match run_batch(&ps, controller, &noise, Some(grid)) {
             Ok(outcomes) => batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect(),
             // A run failing its checks fails the batch: run each member alone, so each says why.
             Err(_) => batch.iter().map(|&k| (k, self.run(configs[k].0))).collect(),
