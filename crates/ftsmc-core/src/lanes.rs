@@ -8,7 +8,7 @@
 //! [`crate::math::pow_kernel`] lane by lane.
 
 use core::fmt::Debug;
-use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use crate::math::{pow_core, pow_fast_domain, pow_kernel};
 use crate::params::Params;
@@ -115,23 +115,28 @@ impl Real for f64 {
     }
 }
 
-/// Four runs' values side by side (structure of arrays).
+/// `N` runs' values side by side (structure of arrays).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C, align(32))]
-pub struct F64x4(pub [f64; 4]);
+pub struct Lanes<const N: usize>(pub [f64; N]);
+
+/// Four lanes: one AVX2 register.
+pub type F64x4 = Lanes<4>;
+/// Eight lanes: two AVX2 registers, two independent dependency chains for the CPU to overlap.
+pub type F64x8 = Lanes<8>;
 
 macro_rules! lanewise {
     ($tr:ident, $f:ident, $op:tt, $tra:ident, $fa:ident) => {
-        impl $tr for F64x4 {
-            type Output = F64x4;
+        impl<const N: usize> $tr for Lanes<N> {
+            type Output = Lanes<N>;
             #[inline(always)]
-            fn $f(self, b: F64x4) -> F64x4 {
-                F64x4([self.0[0] $op b.0[0], self.0[1] $op b.0[1], self.0[2] $op b.0[2], self.0[3] $op b.0[3]])
+            fn $f(self, b: Lanes<N>) -> Lanes<N> {
+                Lanes(core::array::from_fn(|i| self.0[i] $op b.0[i]))
             }
         }
-        impl $tra for F64x4 {
+        impl<const N: usize> $tra for Lanes<N> {
             #[inline(always)]
-            fn $fa(&mut self, b: F64x4) {
+            fn $fa(&mut self, b: Lanes<N>) {
                 *self = *self $op b;
             }
         }
@@ -140,29 +145,22 @@ macro_rules! lanewise {
 lanewise!(Add, add, +, AddAssign, add_assign);
 lanewise!(Sub, sub, -, SubAssign, sub_assign);
 lanewise!(Mul, mul, *, MulAssign, mul_assign);
+lanewise!(Div, div, /, DivAssign, div_assign);
 
-impl Div for F64x4 {
-    type Output = F64x4;
+impl<const N: usize> Neg for Lanes<N> {
+    type Output = Lanes<N>;
     #[inline(always)]
-    fn div(self, b: F64x4) -> F64x4 {
-        F64x4([self.0[0] / b.0[0], self.0[1] / b.0[1], self.0[2] / b.0[2], self.0[3] / b.0[3]])
+    fn neg(self) -> Lanes<N> {
+        Lanes(self.0.map(|x| -x))
     }
 }
 
-impl Neg for F64x4 {
-    type Output = F64x4;
-    #[inline(always)]
-    fn neg(self) -> F64x4 {
-        F64x4([-self.0[0], -self.0[1], -self.0[2], -self.0[3]])
-    }
-}
-
-impl Real for F64x4 {
-    type Mask = [bool; 4];
-    const LANES: usize = 4;
+impl<const N: usize> Real for Lanes<N> {
+    type Mask = [bool; N];
+    const LANES: usize = N;
     #[inline(always)]
     fn splat(x: f64) -> Self {
-        F64x4([x; 4])
+        Lanes([x; N])
     }
     #[inline(always)]
     fn lane(self, i: usize) -> f64 {
@@ -170,45 +168,45 @@ impl Real for F64x4 {
     }
     #[inline(always)]
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-        F64x4(core::array::from_fn(f))
+        Lanes(core::array::from_fn(f))
     }
     #[inline(always)]
     fn abs(self) -> Self {
-        F64x4(self.0.map(f64::abs))
+        Lanes(self.0.map(f64::abs))
     }
     #[inline(always)]
-    fn gt(self, b: Self) -> [bool; 4] {
+    fn gt(self, b: Self) -> [bool; N] {
         core::array::from_fn(|i| self.0[i] > b.0[i])
     }
     #[inline(always)]
-    fn lt(self, b: Self) -> [bool; 4] {
+    fn lt(self, b: Self) -> [bool; N] {
         core::array::from_fn(|i| self.0[i] < b.0[i])
     }
     #[inline(always)]
-    fn ge(self, b: Self) -> [bool; 4] {
+    fn ge(self, b: Self) -> [bool; N] {
         core::array::from_fn(|i| self.0[i] >= b.0[i])
     }
     #[inline(always)]
-    fn select(mask: [bool; 4], a: Self, b: Self) -> Self {
-        F64x4(core::array::from_fn(|i| if mask[i] { a.0[i] } else { b.0[i] }))
+    fn select(mask: [bool; N], a: Self, b: Self) -> Self {
+        Lanes(core::array::from_fn(|i| if mask[i] { a.0[i] } else { b.0[i] }))
     }
     #[inline(always)]
     fn pow(self, y: Self) -> Self {
         // The branch-free core on all lanes, then the slow path for lanes it does not cover:
         // per lane, the very operations pow_kernel performs.
-        let mut out = [0.0; 4];
+        let mut out = [0.0; N];
         let mut all_ok = true;
-        for i in 0..4 {
+        for i in 0..N {
             let (v, ok) = pow_core(self.0[i], y.0[i]);
             out[i] = v;
             all_ok &= ok & pow_fast_domain(self.0[i], y.0[i]);
         }
         if !all_ok {
-            for i in 0..4 {
+            for i in 0..N {
                 out[i] = pow_kernel(self.0[i], y.0[i]);
             }
         }
-        F64x4(out)
+        Lanes(out)
     }
     #[inline(always)]
     fn all_finite(self) -> bool {
@@ -224,8 +222,8 @@ mod tests {
     fn lanes_compute_what_f64_computes() {
         let xs = [0.0, -0.0, 1e-300, 5e-324, 0.37, 2.5, f64::NAN, f64::INFINITY, -3.0, 1e-4];
         for w in xs.windows(4) {
-            let v = F64x4([w[0], w[1], w[2], w[3]]);
-            let y = F64x4([0.6, -0.4, 0.6, 0.3]);
+            let v: F64x4 = Lanes([w[0], w[1], w[2], w[3]]);
+            let y: F64x4 = Lanes([0.6, -0.4, 0.6, 0.3]);
             let p = v.abs().pow(y);
             let s = v.sgn();
             for i in 0..4 {

@@ -46,22 +46,25 @@ fn two_product(a: f64, b: f64) -> (f64, f64) {
 }
 
 /// `ln m` for `m ∈ [√½, √2)`: `2·atanh(f)`, `f = (m−1)/(m+1)`, by its Taylor series to f²³
-/// (|f| ≤ 0.1716, so the first term left out is below 3e-18).
+/// (|f| ≤ 0.1716, so the first term left out is below 3e-18). The series in `s = f²` is
+/// evaluated by Estrin's scheme (short dependency chains).
 #[inline(always)]
 fn ln_reduced(m: f64) -> f64 {
     let f = (m - 1.0) / (m + 1.0);
     let s = f * f;
-    let series = 1.0 / 3.0
-        + s * (1.0 / 5.0
-            + s * (1.0 / 7.0
-                + s * (1.0 / 9.0
-                    + s * (1.0 / 11.0
-                        + s * (1.0 / 13.0 + s * (1.0 / 15.0 + s * (1.0 / 17.0 + s * (1.0 / 19.0 + s * (1.0 / 21.0 + s / 23.0)))))))));
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    let s8 = s4 * s4;
+    let a = (1.0 / 3.0 + s * (1.0 / 5.0)) + s2 * (1.0 / 7.0 + s * (1.0 / 9.0));
+    let b = (1.0 / 11.0 + s * (1.0 / 13.0)) + s2 * (1.0 / 15.0 + s * (1.0 / 17.0));
+    let c = (1.0 / 19.0 + s * (1.0 / 21.0)) + s2 * (1.0 / 23.0);
+    let series = a + s4 * b + s8 * c;
     2.0 * f + 2.0 * f * s * series
 }
 
-/// `e^r` for `|r| ≤ 0.35`, by its Taylor series to r¹³ (remainder below 5e-18).
-/// `C[0]` and `C[1]` (both 1) are written out in the sum below.
+/// `e^r` for `|r| ≤ 0.35`, by its Taylor series to r¹³ (remainder below 5e-18):
+/// `1 + (r + r²·q(r))`, the leading 1 added last so its rounding is the only large one;
+/// `q` by Estrin's scheme.
 #[inline(always)]
 fn exp_reduced(r: f64) -> f64 {
     const C: [f64; 14] = [
@@ -80,12 +83,14 @@ fn exp_reduced(r: f64) -> f64 {
         1.0 / 479_001_600.0,
         1.0 / 6_227_020_800.0,
     ];
-    // e^r = 1 + (r + r²·(1/2 + r/6 + …)): the leading 1 is added last, so its rounding is the only large one.
-    let mut q = C[13];
-    for c in C[2..13].iter().rev() {
-        q = q * r + c;
-    }
-    1.0 + (r + r * r * q)
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let a = (C[2] + r * C[3]) + r2 * (C[4] + r * C[5]);
+    let b = (C[6] + r * C[7]) + r2 * (C[8] + r * C[9]);
+    let c = (C[10] + r * C[11]) + r2 * (C[12] + r * C[13]);
+    let q = a + r4 * b + r8 * c;
+    C[0] + (C[1] * r + r2 * q)
 }
 
 /// `2^k` for an integer `k ∈ [−1022, 1023]`, from its bits.
@@ -129,16 +134,20 @@ pub fn pow_core(x: f64, y: f64) -> (f64, bool) {
     let m0 = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
     let big = m0 >= core::f64::consts::SQRT_2;
     let m = if big { m0 * 0.5 } else { m0 };
-    let e = ((bits >> 52) as i64) - 1023 + big as i64;
-    let (hi, lo) = y_ln_x(e as f64, m, y);
+    // The exponent as a double without an int→float conversion (AVX2 has none for 64 bits):
+    // 2^52 + biased exponent, read as a double, minus 2^52 + 1023 — exact.
+    let ef = f64::from_bits(0x4330_0000_0000_0000 | (bits >> 52)) - 4_503_599_627_371_519.0 + if big { 1.0 } else { 0.0 };
+    let (hi, lo) = y_ln_x(ef, m, y);
     // e^(hi + lo) = 2^k · e^r,  r = hi − k·ln 2 + lo, |r| ≤ ln2/2 + ε.
     // Round to nearest (even) by the 1.5·2^52 trick: plain IEEE adds, no libm call.
     const ROUNDER: f64 = 6_755_399_441_055_744.0;
     let k = (hi * core::f64::consts::LOG2_E + ROUNDER) - ROUNDER;
     let r = (hi - k * LN2_HI) - k * LN2_LO + lo;
     let ok = (-708.0..=709.0).contains(&hi);
-    let ki = if ok { k as i64 } else { 0 };
-    (exp_reduced(r) * exp2i(ki), ok)
+    // 2^k from the bits of k + ROUNDER, whose low mantissa bits hold k (two's complement):
+    // adding 1023 there and shifting gives the exponent field directly.
+    let kb = (if ok { k } else { 0.0 } + ROUNDER).to_bits().wrapping_add(1023);
+    (exp_reduced(r) * f64::from_bits(kb << 52), ok)
 }
 
 /// `y·ln x = hi + lo` (double-double) for `x = 2^e·m`.

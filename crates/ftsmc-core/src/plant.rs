@@ -15,6 +15,10 @@ pub struct Plant<T, F> {
     pub mass0: T,
     /// Mass added at `t_m`, kg.
     pub dm: T,
+    /// `1/(m_c + m_s/3)`, 1/kg.
+    pub inv_mass0: T,
+    /// `1/(m_c + m_s/3 + Δm)`, 1/kg.
+    pub inv_mass1: T,
     /// Time of the mass step, s.
     pub t_m: T,
     /// Spring stiffness, N/m.
@@ -44,6 +48,8 @@ impl<T: Real, F> Plant<T, F> {
         Plant {
             mass0: per_lane(ps, |p| p.mass0()),
             dm: per_lane(ps, |p| p.dm),
+            inv_mass0: per_lane(ps, |p| 1.0 / p.mass0()),
+            inv_mass1: per_lane(ps, |p| 1.0 / (p.mass0() + p.dm)),
             t_m: per_lane(ps, |p| p.t_m),
             k: per_lane(ps, |p| p.k),
             g: per_lane(ps, |p| p.g),
@@ -68,7 +74,7 @@ impl<T: Real, F: FrictionLaw<T>> Plant<T, F> {
         T::select(T::splat(t).ge(self.d_on), self.d_amp * T::splat(sin_wt), T::splat(0.0))
     }
 
-    /// `ẋ2 = (F_a + F_f)/m` with `F_a = −k·x1 − k·u + F_d(t)`.
+    /// `ẋ2 = (F_a + F_f)/m` with `F_a = −k·x1 − k·u + F_d(t)` (computed as `(F_a + F_f)·(1/m)`).
     #[inline(always)]
     pub fn acceleration(&self, t: f64, x1: T, x2: T, u: T) -> T {
         self.acceleration_with(t, sin(self.d_omega * t), x1, x2, u)
@@ -77,8 +83,10 @@ impl<T: Real, F: FrictionLaw<T>> Plant<T, F> {
     /// [`Plant::acceleration`] given `sin(ω_d·t)` from a shared time grid.
     #[inline(always)]
     pub fn acceleration_with(&self, t: f64, sin_wt: f64, x1: T, x2: T, u: T) -> T {
-        let m = self.mass(t);
+        let after_step = T::splat(t).ge(self.t_m);
+        let m = T::select(after_step, self.mass0 + self.dm, self.mass0);
         let f_applied = -self.k * x1 - self.k * u + self.disturbance(t, sin_wt);
-        (f_applied + self.friction.force(x2, f_applied, m, self.g)) / m
+        // Multiply by 1/m (computed once per run) rather than divide: within 1 ulp of the quotient.
+        (f_applied + self.friction.force(x2, f_applied, m, self.g)) * T::select(after_step, self.inv_mass1, self.inv_mass0)
     }
 }

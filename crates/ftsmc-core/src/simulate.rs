@@ -9,8 +9,8 @@
 //! microcontroller runs).
 //!
 //! The loop is written once over [`Real`]: [`simulate`] runs it on `f64`, and
-//! [`run_batch`] runs up to four runs that share a time grid side by side in the
-//! lanes of an [`F64x4`] — with, per lane, the very operations of the `f64` path.
+//! [`run_batch`] runs up to eight runs that share a time grid side by side in the
+//! lanes of a [`BatchLanes`] — with, per lane, the very operations of the `f64` path.
 
 use nalgebra::SVector;
 
@@ -18,7 +18,10 @@ use crate::controller::{ControlLaw, ControlRates, Ftsmc, Measurement, Pid};
 use crate::error::Error;
 use crate::friction::{FrictionLaw, Karnopp, SignFriction};
 use crate::integrator::{bs3_step_with_k1, OdeSystem};
-use crate::lanes::{per_lane, F64x4, Real};
+use crate::lanes::{per_lane, F64x8, Real};
+
+/// The lanes a batch runs in.
+pub type BatchLanes = F64x8;
 use crate::grid::TimeGrid;
 use crate::math::{pow_kernel, sin};
 use crate::metrics::{Metrics, MetricsAccumulator};
@@ -289,13 +292,13 @@ impl BatchKey {
     }
 }
 
-/// Run up to four checked runs that share a [`BatchKey`] side by side, for their metrics,
+/// Run up to eight checked runs that share a [`BatchKey`] side by side, for their metrics,
 /// looking sines and cosines up in `grid` (built from any of them) when given.
 ///
 /// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
-/// Panics if the runs do not share a key or there are more than four (callers group them).
+/// Panics if the runs do not share a key or there are more than eight (callers group them).
 pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>], grid: Option<&TimeGrid>) -> Result<Vec<(Metrics, Status)>, Error> {
-    assert!(!ps.is_empty() && ps.len() <= F64x4::LANES && ps.len() == noise.len());
+    assert!(!ps.is_empty() && ps.len() <= BatchLanes::LANES && ps.len() == noise.len());
     let key = BatchKey::of(&ps[0], controller);
     assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
     let mut sources = Vec::with_capacity(ps.len());
@@ -309,10 +312,10 @@ pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<
         // SAFETY: the CPU supports AVX2, checked just above.
         return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) });
     }
-    Ok(dispatch::<F64x4, ()>(ps, controller, sources, &mut recorders, grid))
+    Ok(dispatch::<BatchLanes, ()>(ps, controller, sources, &mut recorders, grid))
 }
 
-/// [`dispatch`] on four lanes compiled for AVX2. The IEEE operations per lane are
+/// [`dispatch`] on the batch lanes compiled for AVX2. The IEEE operations per lane are
 /// the same as on any other path (Rust never fuses a multiply and an add), so the
 /// numbers are too; only the instructions that carry them are wider.
 #[cfg(target_arch = "x86_64")]
@@ -324,7 +327,7 @@ unsafe fn dispatch_avx2(
     recorders: &mut [()],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<F64x4, ()>(ps, controller, sources, recorders, grid)
+    dispatch::<BatchLanes, ()>(ps, controller, sources, recorders, grid)
 }
 
 #[inline(always)]
@@ -407,7 +410,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let mut status = vec![Status::Completed; runs];
     let mut alive = vec![true; runs];
     let mut n_alive = runs;
-    let mut drawn = [[0.0f64; 2]; 4];
+    let mut drawn = [[0.0f64; 2]; 16];
 
     for n in 0..=n_steps {
         let t = n as f64 * h;

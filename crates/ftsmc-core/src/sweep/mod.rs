@@ -23,7 +23,8 @@ use crate::error::Error;
 use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
 use crate::params::{ControllerKind, Kind, PaperRun, Params, Value, VOCABULARY};
-use crate::simulate::{run_batch, run_with, BatchKey, NoiseInput, Status};
+use crate::lanes::Real;
+use crate::simulate::{run_batch, run_with, BatchKey, BatchLanes, NoiseInput, Status};
 
 /// Largest number of runs a sweep may have.
 pub const MAX_RUNS: u64 = 1 << 40;
@@ -486,19 +487,19 @@ impl Sweep {
 
     /// Runs `start..end` in parallel on `pool`, rows in index order.
     ///
-    /// Runs that share a [`BatchKey`] go four at a time through the lanes of one
+    /// Runs that share a [`BatchKey`] go `BatchLanes::LANES` at a time through the lanes of one
     /// batch ([`run_batch`]); a row is bit-identical to [`Sweep::run`] of its index.
     pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Vec<Row> {
         let end = end.min(self.n_runs);
         pool.install(|| {
             let configs: Vec<(u64, RunConfig)> = (start..end).into_par_iter().map(|i| (i, self.config(i))).collect();
-            // Group by batch key, in index order within a group, four to a batch.
+            // Group by batch key, in index order within a group, one batch per `BatchLanes::LANES` runs.
             let mut groups: BTreeMap<BatchKey, Vec<usize>> = BTreeMap::new();
             for (k, (_, c)) in configs.iter().enumerate() {
                 groups.entry(BatchKey::of(&c.params, c.controller)).or_default().push(k);
             }
             let grids: BTreeMap<BatchKey, TimeGrid> = groups.iter().map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params))).collect();
-            let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(4).map(move |b| (key, b))).collect();
+            let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(BatchLanes::LANES).map(move |b| (key, b))).collect();
             let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
             let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, &grids[*key])).collect();
             for (k, r) in done.into_iter().flatten() {
