@@ -32,6 +32,8 @@ if TYPE_CHECKING:  # pragma: no cover
 STATUS_NAMES = ("completed", "diverged", "invalid")
 #: Wall time one chunk of runs aims at: Ctrl-C is honoured between chunks.
 CHUNK_SECONDS = 0.25
+#: Rows per row group of the merged Parquet file (memory while merging is bounded by it).
+MERGE_ROW_GROUP = 65_536
 
 
 @dataclass(frozen=True)
@@ -164,18 +166,35 @@ class _Parts:
         pq.write_table(table, tmp)
         os.replace(tmp, final)
 
-    def merge(self) -> None:
+    def merge(self, row_group: int = MERGE_ROW_GROUP) -> None:
+        """Stream the parts, in run order, into the Parquet file in row groups of about ``row_group`` rows."""
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         parts = sorted(self.dir.glob("part-*.parquet"))
         tmp = self.out.with_name(self.out.name + ".tmp")
         writer = None
+        pending: list[Any] = []
+        rows = 0
+
+        def flush() -> None:
+            nonlocal writer, pending, rows
+            if not pending:
+                return
+            table = pa.concat_tables(pending)
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table, row_group_size=max(rows, 1))
+            pending, rows = [], 0
+
         try:
             for p in parts:
                 table = pq.read_table(p)
-                if writer is None:
-                    writer = pq.ParquetWriter(tmp, table.schema)
-                writer.write_table(table)
+                pending.append(table)
+                rows += table.num_rows
+                if rows >= row_group:
+                    flush()
+            flush()
         finally:
             if writer is not None:
                 writer.close()
