@@ -39,19 +39,17 @@ pub fn keyed_rng(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> ChaCha8Rn
 #[derive(Debug, Clone)]
 pub struct NormalStream {
     rng: ChaCha8Rng,
-    /// The second normal of the last Box–Muller pair, not yet handed out.
-    spare: Option<f64>,
 }
 
 impl NormalStream {
     /// The stream of channel `channel` of run `run` under `seed`.
     pub fn new(seed: u64, run: u64, channel: u64) -> Self {
-        NormalStream { rng: keyed_rng(seed, run, *b"ftsmc-n1", channel), spare: None }
+        NormalStream { rng: keyed_rng(seed, run, *b"ftsmc-n1", channel) }
     }
 
     /// A stream keyed like [`NormalStream::new`] but under another domain `tag`.
     pub fn with_tag(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> Self {
-        NormalStream { rng: keyed_rng(seed, index, tag, channel), spare: None }
+        NormalStream { rng: keyed_rng(seed, index, tag, channel) }
     }
 
     /// The next uniform number in [0, 1) (53 random bits).
@@ -64,19 +62,69 @@ impl NormalStream {
         self.rng.next_u64()
     }
 
-    /// The next N(0,1) number: Box–Muller on two 53-bit uniforms (libm's log and
-    /// sincos) gives two, handed out in turn (cosine first).
+    /// The next N(0,1) number, by the ziggurat method (Marsaglia & Tsang 2000, 128
+    /// layers, with Doornik's 2005 choice of independent bits for the layer). About
+    /// 99 % of draws cost one uniform and a comparison; the rest use libm's exp and
+    /// log, so every machine draws the same numbers.
     pub fn next_normal(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
+        let z = ziggurat();
+        loop {
+            let bits = self.rng.next_u64();
+            let i = (bits & 0x7f) as usize;
+            let u = 2.0 * ((bits >> 11) as f64 * (1.0 / (1u64 << 53) as f64)) - 1.0; // [-1, 1)
+            if u.abs() < z.ratio[i] {
+                return u * z.x[i];
+            }
+            if i == 0 {
+                return self.tail(ZIG_R, u < 0.0);
+            }
+            let x = u * z.x[i];
+            let f0 = libm::exp(-0.5 * (z.x[i] * z.x[i] - x * x));
+            let f1 = libm::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - x * x));
+            if f1 + self.next_uniform() * (f0 - f1) < 1.0 {
+                return x;
+            }
         }
-        let u1 = 1.0 - self.next_uniform(); // (0, 1]
-        let u2 = self.next_uniform(); // [0, 1)
-        let radius = libm::sqrt(-2.0 * libm::log(u1));
-        let (s, c) = libm::sincos(core::f64::consts::TAU * u2);
-        self.spare = Some(radius * s);
-        radius * c
     }
+
+    /// A draw from the normal's tail beyond `r` (Marsaglia 1964).
+    #[cold]
+    fn tail(&mut self, r: f64, negative: bool) -> f64 {
+        loop {
+            let x = libm::log(1.0 - self.next_uniform()) / r;
+            let y = libm::log(1.0 - self.next_uniform());
+            if -2.0 * y >= x * x {
+                return if negative { x - r } else { r - x };
+            }
+        }
+    }
+}
+
+const ZIG_LAYERS: usize = 128;
+const ZIG_R: f64 = 3.442_619_855_899;
+const ZIG_V: f64 = 9.912_563_035_262_17e-3;
+
+/// The ziggurat's layer edges `x[i]` and ratios `x[i+1]/x[i]` (Doornik's construction).
+struct Ziggurat {
+    x: [f64; ZIG_LAYERS + 1],
+    ratio: [f64; ZIG_LAYERS],
+}
+
+fn ziggurat() -> &'static Ziggurat {
+    static TABLE: std::sync::OnceLock<Ziggurat> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut x = [0.0; ZIG_LAYERS + 1];
+        let mut f = libm::exp(-0.5 * ZIG_R * ZIG_R);
+        x[0] = ZIG_V / f;
+        x[1] = ZIG_R;
+        for i in 2..ZIG_LAYERS {
+            x[i] = libm::sqrt(-2.0 * libm::log(ZIG_V / x[i - 1] + f));
+            f = libm::exp(-0.5 * x[i] * x[i]);
+        }
+        x[ZIG_LAYERS] = 0.0;
+        let ratio = core::array::from_fn(|i| x[i + 1] / x[i]);
+        Ziggurat { x, ratio }
+    })
 }
 
 /// Where a run's measurement noise comes from.
@@ -149,6 +197,14 @@ mod tests {
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
         assert!(mean.abs() < 5.0 * 0.0023, "mean {mean}");
         assert!((var - 1.0).abs() < 5.0 * 0.0032, "var {var}");
+        // The tails: P(|Z| > 2) = 0.0455, P(|Z| > 3) = 0.0027; binomial standard errors at n = 200k.
+        let share = |c: f64| xs.iter().filter(|x| x.abs() > c).count() as f64 / xs.len() as f64;
+        assert!((share(2.0) - 0.04550).abs() < 5.0 * (0.0455f64 * 0.9545 / 2e5).sqrt(), "{}", share(2.0));
+        assert!((share(3.0) - 0.00270).abs() < 5.0 * (0.0027f64 * 0.9973 / 2e5).sqrt(), "{}", share(3.0));
+        assert!((share(3.5) - 0.000465).abs() < 5.0 * (0.000465f64 / 2e5).sqrt(), "{}", share(3.5));
+        // Symmetry.
+        let positive = xs.iter().filter(|x| **x > 0.0).count() as f64 / xs.len() as f64;
+        assert!((positive - 0.5).abs() < 5.0 * (0.25f64 / 2e5).sqrt());
     }
 
     #[test]
