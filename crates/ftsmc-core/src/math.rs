@@ -30,19 +30,16 @@ pub fn pow(x: f64, p: f64) -> f64 {
 
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01; // ln 2 rounded to 32 significant bits: k·LN2_HI is exact
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10; // ln 2 − LN2_HI
-const SPLITTER: f64 = 134_217_729.0; // 2^27 + 1, Veltkamp's splitting constant
 
-/// The exact product `a·b = hi + lo` (Dekker's two-product, no FMA needed).
+/// The exact product `a·b = hi + lo`: `lo = fma(a, b, −hi)`.
+///
+/// A fused multiply-add rounds once, so `lo` is the exact error of `hi` (no overflow
+/// here) on every machine: with the FMA instruction where the code is compiled for it
+/// (the AVX2 batch path), through the correctly rounded libm `fma` elsewhere.
 #[inline(always)]
 fn two_product(a: f64, b: f64) -> (f64, f64) {
     let p = a * b;
-    let ca = SPLITTER * a;
-    let a_hi = ca - (ca - a);
-    let a_lo = a - a_hi;
-    let cb = SPLITTER * b;
-    let b_hi = cb - (cb - b);
-    let b_lo = b - b_hi;
-    (p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo)
+    (p, a.mul_add(b, -p))
 }
 
 /// `ln m` for `m ∈ [√½, √2)`: `2·atanh(f)`, `f = (m−1)/(m+1)`, by its Taylor series to f²³
@@ -102,8 +99,8 @@ fn exp2i(k: i64) -> f64 {
 /// `x^y` for `x ≥ 0` as `exp(y·ln x)`, with `y·ln x` carried in double-double so the
 /// result is within about 1 ulp (see the tests: at most 2 ulp from musl's pow).
 ///
-/// Only `+ − × ÷`, comparisons and bit operations: no FMA and no platform libm, so
-/// every machine, and every lane of a batch ([`crate::lanes`]), gets the same bits.
+/// Only `+ − × ÷`, exact products by fused multiply-add, comparisons and bit operations,
+/// so every machine, and every lane of a batch ([`crate::lanes`]), gets the same bits.
 /// Special cases: NaN in → NaN out; `x < 0` → NaN; `x^0 = 1`; `0^y` = 0 (y > 0) or
 /// +inf (y < 0); `inf^y` = inf (y > 0) or 0 (y < 0); results past the double range
 /// go to 0 or inf.

@@ -308,18 +308,19 @@ pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<
     }
     let mut recorders: Vec<()> = vec![(); ps.len()];
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2, checked just above.
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
         return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) });
     }
     Ok(dispatch::<BatchLanes, ()>(ps, controller, sources, &mut recorders, grid))
 }
 
-/// [`dispatch`] on the batch lanes compiled for AVX2. The IEEE operations per lane are
-/// the same as on any other path (Rust never fuses a multiply and an add), so the
-/// numbers are too; only the instructions that carry them are wider.
+/// [`dispatch`] on the batch lanes compiled for AVX2 and FMA. The IEEE operations per
+/// lane are the same as on any other path (Rust never fuses a multiply and an add by
+/// itself; the one explicit fused multiply-add, in the pow kernel, rounds once on every
+/// path), so the numbers are too; only the instructions that carry them are wider.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn dispatch_avx2(
     ps: &[Params],
     controller: ControllerKind,
