@@ -252,9 +252,16 @@ def main() -> None:
     sc = [scipy_run(mc[i], bool(isf[i])) for i in range(2)]
     print(f"check: numba and numpy agree with ftsmc on 8 noise-free runs (rtol 1e-6); scipy RK23 adaptive RMS e1 {sc} vs ftsmc {list(check['rms_e1'][:2])}")
 
-    results = {}
-    results["ftsmc"] = timed(lambda: ftsmc.sweep(spec(runs), threads=args.threads, progress=False), args.repeats)
-    results["numba"] = timed(lambda: numba_run(m_c, is_ftsmc, scale, 1), args.repeats)
+    # ftsmc and numba alternate, repeat by repeat, so drift in the machine's speed hits both alike.
+    numba_run(m_c[:16], is_ftsmc[:16], scale, 1)  # compile outside the timing
+    pairs = {"ftsmc": [], "numba": []}
+    for _ in range(args.repeats):
+        for name, fn in (("ftsmc", lambda: ftsmc.sweep(spec(runs), threads=args.threads, progress=False)), ("numba", lambda: numba_run(m_c, is_ftsmc, scale, 1))):
+            t0 = time.perf_counter()
+            fn()
+            pairs[name].append(time.perf_counter() - t0)
+    results = {name: (statistics.median(ts), min(ts), max(ts), None) for name, ts in pairs.items()}
+    ratios = sorted(b / a for a, b in zip(pairs["ftsmc"], pairs["numba"]))
     results["numpy"] = timed(lambda: numpy_run(m_c, is_ftsmc, scale, 1), 1)
     k = args.scipy_runs
     med, lo, hi, _ = timed(lambda: [scipy_run(m_c[i], bool(is_ftsmc[i])) for i in range(k)], 1)
@@ -267,6 +274,7 @@ def main() -> None:
         print(f"{name:>6}: {rate:12,.0f} runs/s  ({runs / hi:,.0f} .. {runs / lo:,.0f})   ftsmc/{name} = {base / rate:6.2f}")
     if k:
         print(f"(scipy: {k} runs timed, extrapolated to {runs})")
+    print(f"ftsmc/numba per alternating pair: median {statistics.median(ratios):.2f} (min {ratios[0]:.2f}, max {ratios[-1]:.2f})")
 
 
 if __name__ == "__main__":
