@@ -231,6 +231,7 @@ fn simulate<'py>(
         }
     }
     out.set_item("params", params_dict(py, &p)?)?;
+    out.set_item("ftsmc_rate", p.ftsmc_rate())?;
     Ok(out)
 }
 
@@ -394,6 +395,7 @@ impl SweepEngine {
         let t_div: Vec<f64> = rows.iter().map(|r| if let RunStatus::Diverged(t) = r.status { t } else { f64::NAN }).collect();
         out.set_item("status", PyArray1::from_vec(py, status))?;
         out.set_item("t_diverged", PyArray1::from_vec(py, t_div))?;
+        out.set_item("step_ratio", PyArray1::from_vec(py, rows.iter().map(|r| r.step_ratio).collect::<Vec<f64>>()))?;
         let metrics = PyDict::new(py);
         for (m, name) in Metrics::NAMES.iter().enumerate() {
             metrics.set_item(*name, PyArray1::from_vec(py, rows.iter().map(|r| r.metrics[m]).collect::<Vec<f64>>()))?;

@@ -137,3 +137,25 @@ def test_parameters_lists_the_vocabulary():
     assert set(model_md.split()) <= names
     for p in ftsmc.parameters():
         assert p["unit"] and p["doc"] and p["allowed"]
+
+
+def test_a_run_past_x1_max_ends_as_diverged():
+    # An unstable PID drives x1 past the bound long before it overflows.
+    r = ftsmc.simulate("nominal", "pid", kp=-2.0, x1_max=0.05)
+    assert r.status == "diverged" and np.abs(r.x1).max() <= 0.05
+    assert r.t_diverged == pytest.approx(r.t[-1] + r.params["h"])  # the step after the last kept sample
+    ok = ftsmc.simulate("nominal", "pid", x1_max=0.05)
+    assert ok.status == "completed"
+
+
+def test_step_too_large_for_the_gains_warns_with_the_largest_stable_h():
+    p = ftsmc.resolve_params("nominal", h=0.05)
+    rate = abs(p["c1"] / p["c2"]) + p["lam"] + p["mu"] * p["eta"] * p["s_min"] ** (p["eta"] - 1)
+    with pytest.warns(RuntimeWarning, match="largest stable h") as record:
+        ftsmc.simulate("nominal", "ftsmc", h=0.05)
+    message = str(record[0].message)
+    assert f"{2.5 / rate:.3g}" in message and "c1/c2" in message and "s_min" in message
+    assert record[0].filename == __file__  # points at the caller
+    # The paper's step is inside the region: no warning (filterwarnings = error would fail the test).
+    ftsmc.simulate("nominal", "ftsmc")
+    ftsmc.simulate("nominal", "pid", h=0.05)  # the check is the FTSMC's

@@ -51,6 +51,14 @@ def test_rows_columns_and_counts():
     assert (pairs["m_c"].nunique() == 1).all() and (df.groupby("point")["d_amp"].nunique() == 1).all()
 
 
+def test_step_ratio_column_flags_unresolvable_gains():
+    spec = {"run": "nominal", "set": {"t_end": 1.0}, "axes": [{"name": "h", "values": [0.01, 0.05]}]}
+    df = ftsmc.sweep(spec)
+    f = df[df["controller"] == "ftsmc"].set_index("h")["step_ratio"]
+    assert f[0.01] < 2.5 < f[0.05]
+    assert df[df["controller"] == "pid"]["step_ratio"].isna().all()
+
+
 def test_same_rows_whatever_threads_and_chunks():
     base = ftsmc.sweep(SPEC, threads=1)
     for threads, chunk in [(2, None), (2, 5), (1, 1), (3, 17)]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -211,6 +211,8 @@ def simulate(
 def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, noise_key: int) -> SimulationResult:
     """Run the engine and wrap its output (``noise_key`` selects a sweep sample's noise stream)."""
     out = _core.simulate(run, controller, params, seed, noise, noise_key)
+    if controller == "ftsmc":
+        _warn_if_stiff(out["params"], out["ftsmc_rate"])
     return SimulationResult(
         t=out["t"],
         x1=out["x1"],
@@ -231,6 +233,26 @@ def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, no
         seed=seed,
         params=dict(out["params"]),
     )
+
+
+#: Where explicit RK3 leaves its stability region on the real axis (h·rate).
+RK3_STABILITY_LIMIT = 2.5
+
+
+def _warn_if_stiff(p: Mapping[str, Any], rate: float) -> None:
+    """Warn when h times the largest rate of the u-dynamics leaves RK3's stability region."""
+    if p["h"] * rate > RK3_STABILITY_LIMIT:
+        import warnings
+
+        warnings.warn(
+            f"h = {p['h']:g} s is too large for these FTSMC gains: the u-dynamics' largest rate "
+            f"|c1/c2| + lam + mu*eta*s_min^(eta-1) = {abs(p['c1'] / p['c2']):g} + {p['lam']:g} + "
+            f"{p['mu'] * p['eta'] * p['s_min'] ** (p['eta'] - 1):g} = {rate:g} 1/s puts h*rate = {p['h'] * rate:.3g} "
+            f"outside explicit RK3's stability region (about {RK3_STABILITY_LIMIT}); the largest stable h is "
+            f"{RK3_STABILITY_LIMIT / rate:.3g} s. Expect numerical chattering or divergence.",
+            RuntimeWarning,
+            stacklevel=4,
+        )
 
 
 def resolve_params(run: str = "nominal", **params: float | str) -> dict[str, Any]:

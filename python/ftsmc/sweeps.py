@@ -103,6 +103,7 @@ def _columns(engine: Any, raw: dict) -> dict[str, Any]:
         cols[name] = np.asarray(options, dtype=object)[raw[name]] if options is not None else raw[name]
     cols["status"] = np.asarray(STATUS_NAMES, dtype=object)[raw["status"]] if n else np.array([], dtype=object)
     cols["t_diverged"] = raw["t_diverged"]
+    cols["step_ratio"] = raw["step_ratio"]
     cols.update(raw["metrics"])
     message = np.full(n, "", dtype=object)
     for k, text in raw["messages"].items():
@@ -259,8 +260,10 @@ def sweep(
     -------
     DataFrame, pyarrow.Table, dict of ndarray, or Path
         The rows in run order: ``index, point, noise_seed, controller``, the
-        axes' values, ``status, t_diverged``, every metric, ``message``. With
-        ``out``, the Parquet file's path.
+        axes' values, ``status, t_diverged``, ``step_ratio`` (h times the
+        largest rate the FTSMC's gains imply; above 2.5 the explicit RK3 is
+        unstable; NaN for the PID), every metric, ``message``. With ``out``,
+        the Parquet file's path.
 
     Raises
     ------
@@ -278,7 +281,7 @@ def sweep(
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
         raise parameter_error("chunk_size", chunk_size, "an integer >= 1")
     n_runs = int(engine.n_runs)
-    names = ["index", "point", "noise_seed", "controller", *engine.axis_names, "status", "t_diverged", *metric_names(), "message"]
+    names = ["index", "point", "noise_seed", "controller", *engine.axis_names, "status", "t_diverged", "step_ratio", *metric_names(), "message"]
     parts = _Parts(Path(out), spec, resume) if out is not None else None
     todo = _missing(parts.done(), n_runs) if parts else [(0, n_runs)]
     bar = _progress(sum(b - a for a, b in todo), progress)

@@ -257,6 +257,7 @@ vocabulary! {
         h: "integration", "s", Positive, 0.01, "fixed step of the RK3 (Bogacki-Shampine) integrator";
         t_end: "integration", "s", Positive, 40.0, "horizon; the run takes ceil(t_end/h) steps";
         control_period: "integration", "s", Positive, 0.01, "controller period in sampled mode (a multiple of h)";
+        x1_max: "integration", "m", Positive, 1.0, "a run whose |x1| exceeds this ends early as diverged";
         x1_0: "initial state", "m", Finite, 0.0, "initial position x1(0)";
         x2_0: "initial state", "m/s", Finite, 0.0, "initial velocity x2(0)";
         t_event: "metrics", "s", Finite, 20.0, "splits the error metrics into [0, t_event) and [t_event, t_end]";
@@ -276,6 +277,10 @@ fn unknown_parameter(name: &str) -> Error {
     Error::UnknownParameter { name: name.to_owned(), known: known.join(", ") }
 }
 
+/// Where explicit RK3's stability interval ends on the negative real axis: BS3 is
+/// stable for `h·λ` in about `(−2.51, 0]`.
+pub const RK3_STABILITY_LIMIT: f64 = 2.5;
+
 /// Largest number of integration steps a run may take (guards against absurd requests).
 pub const MAX_STEPS: f64 = 1e8;
 
@@ -293,6 +298,18 @@ impl Params {
     /// Number of noise samples a run touches: one per `noise_period` over `[0, n_steps·h]`.
     pub fn n_noise_samples(&self) -> usize {
         crate::noise::sample_index(self.n_steps() as f64 * self.h, self.noise_period) + 1
+    }
+
+    /// The largest rate of the FTSMC's u-dynamics its gains imply,
+    /// `|c1/c2| + λ + μ·η·s_min^(η−1)` (1/s): the stiffness the fixed step must resolve.
+    pub fn ftsmc_rate(&self) -> f64 {
+        (self.c1 / self.c2).abs() + self.lam + self.mu * self.eta * crate::math::pow(self.s_min, self.eta - 1.0)
+    }
+
+    /// `h` times [`Params::ftsmc_rate`]: above [`RK3_STABILITY_LIMIT`] the explicit RK3
+    /// leaves its stability region and the run chatters or diverges.
+    pub fn ftsmc_step_ratio(&self) -> f64 {
+        self.h * self.ftsmc_rate()
     }
 
     /// Integration steps per control period in sampled mode.

@@ -38,9 +38,9 @@ pub type State<T = f64> = SVector<T, 3>;
 pub enum Status {
     /// It reached `t_end`.
     Completed,
-    /// Its state or output stopped being finite at time `t`; the run ends there.
+    /// Its state or output stopped being finite, or |x1| passed `x1_max`, at time `t`; the run ends there.
     Diverged {
-        /// Time of the first non-finite state or output (s).
+        /// Time of the first non-finite (or out-of-bound) state or output (s).
         t: f64,
     },
 }
@@ -411,6 +411,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let mut status = vec![Status::Completed; runs];
     let mut alive = vec![true; runs];
     let mut n_alive = runs;
+    let x1_max: Vec<f64> = ps.iter().map(|p| p.x1_max).collect();
     let mut drawn = [[0.0f64; 2]; 16];
 
     for n in 0..=n_steps {
@@ -443,7 +444,8 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
                 continue;
             }
             let (u, accel, z) = (ev.u.lane(i), ev.accel.lane(i), y[2].lane(i));
-            if !(u.is_finite() && accel.is_finite() && z.is_finite()) {
+            // Finiteness and the bound are tested before anything clamps: a NaN fails `<=`.
+            if !(u.is_finite() && accel.is_finite() && z.is_finite() && y[0].lane(i).abs() <= x1_max[i]) {
                 status[i] = Status::Diverged { t };
                 alive[i] = false;
                 n_alive -= 1;

@@ -199,6 +199,9 @@ pub struct Row {
     pub metrics: [f64; 25],
     /// Why the run was invalid (empty otherwise).
     pub message: String,
+    /// `h·(|c1/c2| + λ + μη·s_min^(η−1))` of an FTSMC run (NaN for the PID): above
+    /// [`crate::params::RK3_STABILITY_LIMIT`] the step cannot resolve the gains.
+    pub step_ratio: f64,
 }
 
 /// What one run of a sweep is: its full parameters, controller and noise key.
@@ -527,7 +530,8 @@ fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), Error>) -> Row {
         Ok((m, Status::Diverged { t })) => (RunStatus::Diverged(t), m.values(), String::new()),
         Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
     };
-    Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message }
+    let step_ratio = if c.controller == ControllerKind::Ftsmc { c.params.ftsmc_step_ratio() } else { f64::NAN };
+    Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message, step_ratio }
 }
 
 /// The metric names of a row's `metrics`, in order.
