@@ -267,6 +267,13 @@ struct SweepEngine {
 }
 
 impl SweepEngine {
+    /// The engine of a checked sweep. The test-only environment variable
+    /// `FTSMC_TEST_PANIC_AT_RUN=i` makes run i panic, to prove panics become exceptions.
+    fn new(mut sweep: Sweep) -> Self {
+        sweep.panic_at = std::env::var("FTSMC_TEST_PANIC_AT_RUN").ok().and_then(|v| v.parse().ok());
+        SweepEngine { sweep, pool: Mutex::new(None) }
+    }
+
     fn pool(&self, threads: usize) -> PyResult<std::sync::Arc<rayon::ThreadPool>> {
         let mut guard = self.pool.lock().map_err(|_| SimulationError::new_err("thread pool lock poisoned"))?;
         if let Some((n, pool)) = guard.as_ref() {
@@ -291,14 +298,14 @@ impl SweepEngine {
     #[staticmethod]
     fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
         let sweep = Sweep::from_json(text).map_err(|e| parameter_error(py, e))?;
-        Ok(SweepEngine { sweep, pool: Mutex::new(None) })
+        Ok(SweepEngine::new(sweep))
     }
 
     /// `SweepEngine.from_toml(text)`: a spec in the TOML format.
     #[staticmethod]
     fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
         let sweep = Sweep::from_toml(text).map_err(|e| parameter_error(py, e))?;
-        Ok(SweepEngine { sweep, pool: Mutex::new(None) })
+        Ok(SweepEngine::new(sweep))
     }
 
     /// Number of runs.
@@ -365,7 +372,12 @@ impl SweepEngine {
         let sweep = &self.sweep;
         let rows = py
             .detach(|| catch_unwind(AssertUnwindSafe(|| sweep.run_range(start, end, &pool))))
-            .map_err(|p| panic_error(p, &format!(" (runs {start}..{end})")))?;
+            .map_err(|p| panic_error(p, &format!(" (runs {start}..{end})")))?
+            .map_err(|e| {
+                let err = SimulationError::new_err(e.to_string());
+                let _ = err.value(py).setattr("run_index", e.index);
+                err
+            })?;
         let n = rows.len();
         let out = PyDict::new(py);
         out.set_item("index", PyArray1::from_vec(py, rows.iter().map(|r| r.index).collect()))?;

@@ -256,3 +256,13 @@ def test_example_config_is_valid():
     here = os.path.dirname(__file__)
     spec = ftsmc.SweepSpec.from_toml(os.path.join(here, "..", "examples", "robustness.toml"))
     assert spec.n_runs == 4096 * 2
+
+
+def test_a_panic_in_the_engine_is_an_exception_with_the_run_index(monkeypatch):
+    monkeypatch.setenv("FTSMC_TEST_PANIC_AT_RUN", "13")  # test-only hook read when the engine is built
+    with pytest.raises(ftsmc.SimulationError) as info:
+        ftsmc.sweep(SPEC, threads=2)
+    assert isinstance(info.value, RuntimeError)
+    assert info.value.run_index == 13 and "run 13" in str(info.value)
+    monkeypatch.delenv("FTSMC_TEST_PANIC_AT_RUN")
+    assert len(ftsmc.sweep(SPEC, threads=2)) == N_RUNS  # the interpreter and the engine carry on

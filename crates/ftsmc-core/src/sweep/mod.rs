@@ -15,6 +15,7 @@
 pub mod sampling;
 
 use std::collections::BTreeMap;
+use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -167,6 +168,22 @@ pub struct Sweep {
     pub n_points: u64,
     /// Runs: points × seeds × controllers.
     pub n_runs: u64,
+    /// Test-only hook: run this index panics (to prove panics become errors, not aborts).
+    pub panic_at: Option<u64>,
+}
+
+/// A panic inside the engine while running a sweep, with the run it happened in.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("internal error in the engine at run {index}: {message}")]
+pub struct RunPanic {
+    /// The run index.
+    pub index: u64,
+    /// The panic's message.
+    pub message: String,
+}
+
+fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
+    p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "unknown panic".into())
 }
 
 /// How a sweep run ended.
@@ -420,7 +437,7 @@ impl Sweep {
         if n_runs > MAX_RUNS {
             return Err(spec_error("samples", format!("the sweep has {n_runs} runs; at most 2^40 = {MAX_RUNS}")));
         }
-        Ok(Sweep { spec, base, names, axes, controllers, grid_size, draws, n_points, n_runs })
+        Ok(Sweep { spec, base, names, axes, controllers, grid_size, draws, n_points, n_runs, panic_at: None })
     }
 
     /// The value of axis `a` at grid cell `g` (row-major) and draw `n`.
@@ -452,6 +469,9 @@ impl Sweep {
     /// Run `i`'s configuration (panics if `i ≥ n_runs`; callers check).
     pub fn config(&self, i: u64) -> RunConfig {
         assert!(i < self.n_runs, "run index {i} out of 0..{}", self.n_runs);
+        if self.panic_at == Some(i) {
+            panic!("injected test panic (panic_at = {i})");
+        }
         let n_ctrl = self.controllers.len() as u64;
         let controller = self.controllers[(i % n_ctrl) as usize];
         let j = i / n_ctrl;
@@ -492,10 +512,14 @@ impl Sweep {
     ///
     /// Runs that share a [`BatchKey`] go `BatchLanes::LANES` at a time through the lanes of one
     /// batch ([`run_batch`]); a row is bit-identical to [`Sweep::run`] of its index.
-    pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Vec<Row> {
+    /// A panic in any worker is caught and returned with the index of the run it hit.
+    pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Result<Vec<Row>, RunPanic> {
         let end = end.min(self.n_runs);
         pool.install(|| {
-            let configs: Vec<(u64, RunConfig)> = (start..end).into_par_iter().map(|i| (i, self.config(i))).collect();
+            let configs: Vec<(u64, RunConfig)> = (start..end)
+                .into_par_iter()
+                .map(|i| catch_unwind(AssertUnwindSafe(|| (i, self.config(i)))).map_err(|p| RunPanic { index: i, message: panic_message(p) }))
+                .collect::<Result<_, _>>()?;
             // Group by batch key, in index order within a group, one batch per `BatchLanes::LANES` runs.
             let mut groups: BTreeMap<BatchKey, Vec<usize>> = BTreeMap::new();
             for (k, (_, c)) in configs.iter().enumerate() {
@@ -504,22 +528,29 @@ impl Sweep {
             let grids: BTreeMap<BatchKey, TimeGrid> = groups.iter().map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params))).collect();
             let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(BatchLanes::LANES).map(move |b| (key, b))).collect();
             let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
-            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, &grids[*key])).collect();
+            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, &grids[*key])).collect::<Result<_, _>>()?;
             for (k, r) in done.into_iter().flatten() {
                 rows[k] = Some(r);
             }
-            rows.into_iter().map(|r| r.expect("every run is in one batch")).collect()
+            Ok(rows.into_iter().map(|r| r.expect("every run is in one batch")).collect())
         })
     }
 
-    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: &TimeGrid) -> Vec<(usize, Row)> {
+    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: &TimeGrid) -> Result<Vec<(usize, Row)>, RunPanic> {
         let ps: Vec<Params> = batch.iter().map(|&k| configs[k].1.params.clone()).collect();
         let noise: Vec<NoiseInput<'_>> = batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect();
         let controller = configs[batch[0]].1.controller;
-        match run_batch(&ps, controller, &noise, Some(grid)) {
-            Ok(outcomes) => batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect(),
-            // A run failing its checks fails the batch: run each member alone, so each says why.
-            Err(_) => batch.iter().map(|&k| (k, self.run(configs[k].0))).collect(),
+        match catch_unwind(AssertUnwindSafe(|| run_batch(&ps, controller, &noise, Some(grid)))) {
+            Ok(Ok(outcomes)) => Ok(batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect()),
+            // A run failing its checks fails the batch, and a panic needs its run found:
+            // run each member alone, so each says why.
+            _ => batch
+                .iter()
+                .map(|&k| {
+                    let i = configs[k].0;
+                    catch_unwind(AssertUnwindSafe(|| self.run(i))).map(|r| (k, r)).map_err(|p| RunPanic { index: i, message: panic_message(p) })
+                })
+                .collect(),
         }
     }
 }
@@ -585,9 +616,9 @@ mod tests {
         let s = Sweep::from_toml(SPEC).unwrap();
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let two = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-        let a = s.run_range(0, s.n_runs, &one);
-        let mut b = s.run_range(0, 17, &two);
-        b.extend(s.run_range(17, s.n_runs, &two));
+        let a = s.run_range(0, s.n_runs, &one).unwrap();
+        let mut b = s.run_range(0, 17, &two).unwrap();
+        b.extend(s.run_range(17, s.n_runs, &two).unwrap());
         assert_eq!(a.len(), 48);
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(x.index, y.index);
@@ -600,6 +631,18 @@ mod tests {
             assert_eq!(alone.metrics.map(f64::to_bits), x.metrics.map(f64::to_bits), "run {}", x.index);
             assert_eq!(alone.status, x.status);
         }
+    }
+
+    #[test]
+    fn a_panic_in_a_worker_comes_back_with_its_run_index() {
+        let mut s = Sweep::from_toml(SPEC).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        s.panic_at = Some(13);
+        let err = s.run_range(0, s.n_runs, &pool).unwrap_err();
+        assert_eq!(err.index, 13);
+        assert!(err.message.contains("injected"));
+        s.panic_at = None;
+        assert_eq!(s.run_range(0, s.n_runs, &pool).unwrap().len(), 48);
     }
 
     #[test]
