@@ -151,7 +151,7 @@ def test_parquet_output_equals_memory_and_resumes(tmp_path, monkeypatch):
 
 
 def test_gil_is_released_while_it_runs():
-    spec = dict(SPEC, samples=40, set={"t_end": 20.0})
+    spec = dict(SPEC, samples=100, set={"t_end": 20.0})
     ticks = []
     stop = threading.Event()
 
