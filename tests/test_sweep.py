@@ -266,3 +266,19 @@ def test_a_panic_in_the_engine_is_an_exception_with_the_run_index(monkeypatch):
     assert info.value.run_index == 13 and "run 13" in str(info.value)
     monkeypatch.delenv("FTSMC_TEST_PANIC_AT_RUN")
     assert len(ftsmc.sweep(SPEC, threads=2)) == N_RUNS  # the interpreter and the engine carry on
+
+
+def test_max_seconds_stops_cleanly_and_says_how_far(tmp_path):
+    base = ftsmc.sweep(SPEC)
+    with pytest.warns(RuntimeWarning, match=r"max_seconds = 1e-09 s: 5 of 96 runs done"):
+        partial = ftsmc.sweep(SPEC, chunk_size=5, max_seconds=1e-9)
+    frames_equal(base.iloc[:5], partial)
+    out = tmp_path / "t.parquet"
+    with pytest.warns(RuntimeWarning, match="to resume"):
+        assert ftsmc.sweep(SPEC, out=out, chunk_size=5, max_seconds=1e-9) is None
+    assert not out.exists()
+    ftsmc.sweep(SPEC, out=out, chunk_size=5)  # resumes from the kept chunk
+    frames_equal(base, pd.read_parquet(out))
+    for bad in (0, -1.0, float("nan"), float("inf"), "1", True):
+        with pytest.raises(ftsmc.ParameterError, match="max_seconds"):
+            ftsmc.sweep(SPEC, max_seconds=bad)

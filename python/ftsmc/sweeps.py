@@ -232,6 +232,7 @@ def sweep(
     progress: bool | None = None,
     resume: bool = True,
     chunk_size: int | None = None,
+    max_seconds: float | None = None,
 ) -> Any:
     """Run every run of a sweep and return one row per run.
 
@@ -255,6 +256,11 @@ def sweep(
         With ``out``, continue an interrupted sweep of the same spec.
     chunk_size : int, optional
         Runs per chunk (default: sized to about a quarter of a second each).
+    max_seconds : float, optional
+        Stop cleanly after the first chunk that ends past this wall time. A
+        ``RuntimeWarning`` says how many runs were done; in memory the rows
+        done so far are returned (runs ``0 .. n``), and with ``out`` the
+        finished chunks are kept for ``resume`` and None is returned.
 
     Returns
     -------
@@ -280,6 +286,12 @@ def sweep(
         raise parameter_error("output", output, "one of pandas, arrow, numpy")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
         raise parameter_error("chunk_size", chunk_size, "an integer >= 1")
+    if max_seconds is not None and (
+        isinstance(max_seconds, bool) or not isinstance(max_seconds, (int, float)) or not 0 < max_seconds < float("inf")
+    ):
+        raise parameter_error("max_seconds", max_seconds, "a finite number of seconds > 0")
+    started_at = time.perf_counter()
+    done_runs = 0
     n_runs = int(engine.n_runs)
     names = ["index", "point", "noise_seed", "controller", *engine.axis_names, "status", "t_diverged", "step_ratio", *metric_names(), "message"]
     parts = _Parts(Path(out), spec, resume) if out is not None else None
@@ -287,13 +299,17 @@ def sweep(
     bar = _progress(sum(b - a for a, b in todo), progress)
     chunks: list[dict[str, Any]] = []
 
-    def finish(a: int, b: int, cols: dict[str, Any]) -> None:
+    def finish(a: int, b: int, cols: dict[str, Any]) -> bool:
+        """Keep a finished chunk; False when max_seconds says to stop."""
+        nonlocal done_runs
         if parts is not None:
             parts.write(a, b, _to_arrow(cols))
         else:
             chunks.append(cols)
+        done_runs += b - a
         if bar is not None:
             bar.update(b - a)
+        return max_seconds is None or time.perf_counter() - started_at < max_seconds
 
     try:
         if client is not None:
@@ -301,16 +317,18 @@ def sweep(
 
             size = chunk_size or max(1, min(100_000, n_runs // max(1, 8 * len(client.nthreads() or [1]))))
             for a, b, cols in run_on_cluster(client, spec.to_json(), [r for span in todo for r in _ranges(*span, size)]):
-                finish(a, b, cols)
+                if not finish(a, b, cols):
+                    break
         else:
             size = chunk_size or 4 * n_threads
+            going = True
             for span_start, span_end in todo:
                 a = span_start
-                while a < span_end:
+                while going and a < span_end:
                     b = min(a + size, span_end)
                     started = time.perf_counter()
                     cols = _columns(engine, engine.run_range(a, b, n_threads))
-                    finish(a, b, cols)
+                    going = finish(a, b, cols)
                     if chunk_size is None:  # aim each chunk at CHUNK_SECONDS
                         took = max(time.perf_counter() - started, 1e-6)
                         size = int(min(max(size * CHUNK_SECONDS / took, n_threads), 2 * size, 1_000_000))
@@ -318,6 +336,18 @@ def sweep(
     finally:
         if bar is not None:
             bar.close()
+    remaining = sum(b - a for a, b in todo) - done_runs
+    if remaining > 0:
+        import warnings
+
+        where = f"; run again with the same spec and out={str(out)!r} to resume" if parts is not None else f" (rows 0..{done_runs} returned)"
+        warnings.warn(
+            f"sweep stopped after max_seconds = {max_seconds:g} s: {n_runs - remaining} of {n_runs} runs done{where}",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        if parts is not None:
+            return None
     if parts is not None:
         parts.merge()
         return Path(out)  # type: ignore[arg-type]
