@@ -62,8 +62,11 @@ pub trait Real:
         let zero = Self::splat(0.0);
         Self::select(self.gt(zero), Self::splat(1.0), Self::select(self.lt(zero), Self::splat(-1.0), self * zero))
     }
-    /// Whether every lane is finite.
-    fn all_finite(self) -> bool;
+    /// `sig(x, p) = sgn(x)·|x|^p` (as [`crate::math::sig`]).
+    #[inline(always)]
+    fn sig(self, p: Self) -> Self {
+        self.sgn() * self.abs().pow(p)
+    }
 }
 
 impl Real for f64 {
@@ -108,10 +111,6 @@ impl Real for f64 {
     #[inline(always)]
     fn pow(self, y: Self) -> Self {
         pow_kernel(self, y)
-    }
-    #[inline(always)]
-    fn all_finite(self) -> bool {
-        self.is_finite()
     }
 }
 
@@ -207,10 +206,6 @@ impl<const N: usize> Real for Lanes<N> {
             }
         }
         Lanes(out)
-    }
-    #[inline(always)]
-    fn all_finite(self) -> bool {
-        self.0.iter().all(|x| x.is_finite())
     }
 }
 

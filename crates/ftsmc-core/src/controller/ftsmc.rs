@@ -91,7 +91,7 @@ impl<T: Real> Ftsmc<T> {
         let u_dot = self.gain
             * (self.c1 * e2_hat
                 + self.c2 * (f_dot - r.x2d_ddot)
-                + self.kappa * (sigma.sgn() * sigma.abs().pow(self.eta))
+                + self.kappa * sigma.sig(self.eta)
                 + self.gamma * sigma
                 + self.chi * sigma.sgn()
                 + s_phi * phi);
