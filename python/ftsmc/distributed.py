@@ -11,8 +11,6 @@ from __future__ import annotations
 import functools
 from typing import Any, Iterator
 
-import numpy as np
-
 
 @functools.lru_cache(maxsize=8)
 def _engine(spec_json: str) -> Any:
@@ -51,4 +49,4 @@ def run_on_cluster(client: Any, spec_json: str, ranges: list[tuple[int, int]]) -
             fut.cancel()
 
 
-__all__ = ["run_chunk", "run_on_cluster", "np"]
+__all__ = ["run_chunk", "run_on_cluster"]

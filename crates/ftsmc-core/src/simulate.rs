@@ -412,7 +412,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let mut alive = vec![true; runs];
     let mut n_alive = runs;
     let x1_max: Vec<f64> = ps.iter().map(|p| p.x1_max).collect();
-    let mut drawn = [[0.0f64; 2]; 16];
+    let mut drawn = vec![[0.0f64; 2]; runs]; // this step's noise, one row per run
 
     for n in 0..=n_steps {
         let t = n as f64 * h;

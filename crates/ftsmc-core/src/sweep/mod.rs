@@ -565,11 +565,6 @@ fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), Error>) -> Row {
     Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message, step_ratio }
 }
 
-/// The metric names of a row's `metrics`, in order.
-pub fn metric_names() -> &'static [&'static str] {
-    &Metrics::NAMES
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
