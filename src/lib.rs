@@ -7,7 +7,8 @@ use std::sync::Mutex;
 
 use ftsmc_core::params::{Kind, Range};
 use ftsmc_core::sweep::{Axis, AxisValue, RunStatus, Sweep};
-use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, PaperRun, Params, Status, Value, VOCABULARY};
+use ftsmc_core::simulate::{Recorder, Sample};
+use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, PaperRun, Params, Simulation, Status, Trajectory, Value, VOCABULARY};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -89,6 +90,31 @@ fn panic_error(panic: Box<dyn std::any::Any + Send>, context: &str) -> PyErr {
         .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
         .unwrap_or_else(|| "unknown panic".into());
     SimulationError::new_err(format!("internal error in the engine{context}: {msg}"))
+}
+
+/// A trajectory that lets Ctrl-C end a long run: asked every few ten thousand
+/// steps, it runs the interpreter's signal handlers and keeps what they raise.
+struct Interruptible {
+    trajectory: Trajectory,
+    interrupt: Option<PyErr>,
+}
+
+impl Recorder for Interruptible {
+    fn record(&mut self, sample: &Sample) {
+        self.trajectory.record(sample);
+    }
+    fn record_noise(&mut self, k: usize, n: [f64; 2]) {
+        self.trajectory.record_noise(k, n);
+    }
+    fn keep_going(&mut self) -> bool {
+        match Python::attach(|py| py.check_signals()) {
+            Ok(()) => true,
+            Err(e) => {
+                self.interrupt = Some(e);
+                false
+            }
+        }
+    }
 }
 
 /// `resolve_params(run, overrides) -> dict`: every parameter of the run after overrides.
@@ -182,20 +208,25 @@ fn simulate<'py>(
             Some(a.rows().into_iter().map(|r| [r[0], r[1]]).collect())
         }
     };
+    let mut recorder = Interruptible { trajectory: Trajectory::with_capacity(p.n_steps().min(1 << 24) + 1), interrupt: None };
     let outcome = py.detach(|| {
         catch_unwind(AssertUnwindSafe(|| {
             let input = match &given {
                 None => NoiseInput::Seeded { seed, run: noise_key },
                 Some(v) => NoiseInput::Given(v),
             };
-            ftsmc_core::simulate(&p, kind, input)
+            ftsmc_core::run_with(&p, kind, input, &mut recorder)
         }))
     });
-    let sim = match outcome {
-        Ok(Ok(sim)) => sim,
+    let (metrics, status) = match outcome {
+        Ok(Ok(done)) => done,
         Ok(Err(e)) => return Err(parameter_error(py, e)),
         Err(panic) => return Err(panic_error(panic, "")),
     };
+    if let Some(interrupt) = recorder.interrupt {
+        return Err(interrupt);
+    }
+    let sim = Simulation { trajectory: recorder.trajectory, metrics, status };
     let out = PyDict::new(py);
     let tr = sim.trajectory;
     for (name, v) in [
@@ -229,6 +260,7 @@ fn simulate<'py>(
             out.set_item("status", "diverged")?;
             out.set_item("t_diverged", t)?;
         }
+        Status::Stopped { t } => return Err(SimulationError::new_err(format!("the run stopped at t = {t} without an interrupt"))),
     }
     out.set_item("params", params_dict(py, &p)?)?;
     out.set_item("ftsmc_rate", p.ftsmc_rate())?;

@@ -145,7 +145,7 @@ def test_parquet_output_equals_memory_and_resumes(tmp_path, monkeypatch):
 
     # A different spec does not resume another sweep's parts.
     (tmp_path / "r3.parquet.parts").mkdir()
-    (tmp_path / "r3.parquet.parts" / "spec.json").write_text("{}")
+    (tmp_path / "r3.parquet.parts" / "_spec.json").write_text("{}")
     with pytest.raises(ftsmc.ParameterError, match="out"):
         ftsmc.sweep(SPEC, out=tmp_path / "r3.parquet")
 

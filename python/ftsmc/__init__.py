@@ -22,7 +22,7 @@ from ftsmc.simulation import (
     resolve_params,
     simulate,
 )
-from ftsmc.sweeps import SweepSpec, rerun, sweep
+from ftsmc.sweeps import SweepSpec, read_sweep, rerun, sweep
 from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
 from ftsmc._core import __version__
 
@@ -41,6 +41,7 @@ __all__ = [
     "metric_names",
     "noise_samples",
     "parameters",
+    "read_sweep",
     "rerun",
     "resolve_params",
     "s_band",

@@ -10,6 +10,7 @@ import numpy as np
 
 from ftsmc import _core
 from ftsmc._errors import parameter_error
+from ftsmc._limits import TRAJECTORY_BYTES_PER_SAMPLE, refuse_if_too_big
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
@@ -210,6 +211,15 @@ def simulate(
 
 def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, noise_key: int) -> SimulationResult:
     """Run the engine and wrap its output (``noise_key`` selects a sweep sample's noise stream)."""
+    resolved = _core.resolve_params(run, params)
+    samples = round(resolved["t_end"] / resolved["h"]) + 1
+    refuse_if_too_big(
+        "t_end",
+        resolved["t_end"],
+        samples * TRAJECTORY_BYTES_PER_SAMPLE,
+        f"a trajectory of t_end / h + 1 = {samples:,} samples",
+        "use a larger h or a shorter t_end, or run it as a sweep, which keeps metrics only",
+    )
     out = _core.simulate(run, controller, params, seed, noise, noise_key)
     if controller == "ftsmc":
         _warn_if_stiff(out["params"], out["ftsmc_rate"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import operator
 import re
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,9 +32,13 @@ def parse_threshold(text: str) -> tuple[str, str, float]:
 
 
 def read_rows(path: str) -> Any:
-    """A sweep's Parquet file as a DataFrame."""
+    """A sweep's Parquet file as a DataFrame (an unfinished sweep's finished chunks, with a warning)."""
     import pandas as pd
 
+    from ftsmc.sweeps import read_sweep
+
+    if not Path(path).exists():
+        return read_sweep(path)
     try:
         return pd.read_parquet(path)
     except (OSError, ValueError) as exc:

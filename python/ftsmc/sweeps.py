@@ -23,6 +23,7 @@ import numpy as np
 
 from ftsmc import _core
 from ftsmc._errors import parameter_error
+from ftsmc._limits import SWEEP_BYTES_PER_ROW, refuse_if_too_big
 from ftsmc.simulation import SimulationResult, _simulate, metric_names
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -133,24 +134,34 @@ def _ranges(start: int, end: int, size: int) -> Iterator[tuple[int, int]]:
         yield a, min(a + size, end)
 
 
+def _parts_dir(out: Path) -> Path:
+    return out.with_name(out.name + ".parts")
+
+
 class _Parts:
     """Out-of-core output: one Parquet file per finished chunk in ``<out>.parts/``, merged at the end.
 
-    A chunk's file is written under a temporary name and renamed when complete,
-    so an interrupted sweep leaves only whole chunks; ``resume`` skips them.
+    A chunk's file is written under a hidden temporary name and renamed when
+    complete, so however the sweep dies (Ctrl-C, SIGKILL, power kept) the
+    folder holds only whole chunks, one row group each: it reads back as a
+    Parquet dataset (:func:`read_sweep`, ``pandas.read_parquet``) and
+    ``resume`` skips them. The merged file is written under a temporary name
+    too and renamed over ``out`` before the folder is removed.
     """
 
     def __init__(self, out: Path, spec: SweepSpec, resume: bool) -> None:
         self.out = out
-        self.dir = out.with_name(out.name + ".parts")
-        key = self.dir / "spec.json"
+        self.dir = _parts_dir(out)
+        key = self.dir / "_spec.json"
         if self.dir.exists():
             if not resume:
                 shutil.rmtree(self.dir)
             elif key.exists() and key.read_text() != spec.to_json():
                 raise parameter_error("out", str(out), f"a path whose unfinished sweep in {self.dir} has the same spec (or resume=False)")
         self.dir.mkdir(parents=True, exist_ok=True)
-        key.write_text(spec.to_json())
+        tmp = self.dir / ".spec.json.tmp"
+        tmp.write_text(spec.to_json())
+        os.replace(tmp, key)
 
     def done(self) -> list[tuple[int, int]]:
         spans = []
@@ -163,7 +174,7 @@ class _Parts:
         import pyarrow.parquet as pq
 
         final = self.dir / f"part-{a:013d}-{b:013d}.parquet"
-        tmp = final.with_suffix(".tmp")
+        tmp = self.dir / f".{final.name}.tmp"  # hidden: dataset readers skip it
         pq.write_table(table, tmp)
         os.replace(tmp, final)
 
@@ -290,9 +301,17 @@ def sweep(
         isinstance(max_seconds, bool) or not isinstance(max_seconds, (int, float)) or not 0 < max_seconds < float("inf")
     ):
         raise parameter_error("max_seconds", max_seconds, "a finite number of seconds > 0")
+    n_runs = int(engine.n_runs)
+    if out is None:
+        refuse_if_too_big(
+            "out",
+            None,
+            n_runs * SWEEP_BYTES_PER_ROW[output],
+            f"keeping {n_runs:,} rows in memory as {output}",
+            "give out='results.parquet' to write them as they finish",
+        )
     started_at = time.perf_counter()
     done_runs = 0
-    n_runs = int(engine.n_runs)
     names = ["index", "point", "noise_seed", "controller", *engine.axis_names, "status", "t_diverged", "step_ratio", *metric_names(), "message"]
     parts = _Parts(Path(out), spec, resume) if out is not None else None
     todo = _missing(parts.done(), n_runs) if parts else [(0, n_runs)]
@@ -356,6 +375,29 @@ def sweep(
         return cols
     table = _to_arrow(cols)
     return table if output == "arrow" else table.to_pandas()
+
+
+def read_sweep(out: str | os.PathLike[str]) -> "pandas.DataFrame":
+    """The rows a sweep wrote to ``out``, finished or not.
+
+    A finished sweep is the Parquet file ``out``. An interrupted one (Ctrl-C,
+    ``max_seconds``, a killed process) has its finished chunks in
+    ``<out>.parts/``: they are read in run order, with a ``RuntimeWarning``
+    saying how many rows are there; the same ``sweep(spec, out=out)`` resumes it.
+    """
+    import pandas as pd
+
+    path = Path(out)
+    if path.is_file():
+        return pd.read_parquet(path)
+    parts = sorted(_parts_dir(path).glob("part-*.parquet"))
+    if not parts:
+        raise parameter_error("out", str(out), f"a sweep's Parquet file, or the folder {_parts_dir(path).name} of an unfinished one")
+    import warnings
+
+    frame = pd.concat([pd.read_parquet(p) for p in parts], ignore_index=True)
+    warnings.warn(f"{out}: an unfinished sweep, {len(frame)} rows in {len(parts)} finished chunks", RuntimeWarning, stacklevel=2)
+    return frame
 
 
 def rerun(spec: Any, index: int) -> SimulationResult:

@@ -43,6 +43,11 @@ pub enum Status {
         /// Time of the first non-finite (or out-of-bound) state or output (s).
         t: f64,
     },
+    /// Its recorder asked it to stop (an interrupt), at time `t`; the run ends there.
+    Stopped {
+        /// Time of the step at which it stopped (s).
+        t: f64,
+    },
 }
 
 /// Where a run's measurement noise comes from.
@@ -88,7 +93,15 @@ pub trait Recorder {
     fn record(&mut self, sample: &Sample);
     /// Noise sample `k` as drawn (`k` counts up from 0).
     fn record_noise(&mut self, _k: usize, _n: [f64; 2]) {}
+    /// Asked every [`STOP_CHECK_STEPS`] steps; `false` ends the run with [`Status::Stopped`]
+    /// (how an interactive caller honours Ctrl-C during a long run).
+    fn keep_going(&mut self) -> bool {
+        true
+    }
 }
+
+/// How often, in steps, a run asks its recorders whether to keep going.
+pub const STOP_CHECK_STEPS: usize = 1 << 16;
 
 /// Records nothing: a run for its metrics alone.
 impl Recorder for () {
@@ -417,6 +430,12 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     for n in 0..=n_steps {
         let t = n as f64 * h;
         cl.step = n;
+        if n % STOP_CHECK_STEPS == 0 && n > 0 && !recorders.iter_mut().fold(true, |go, r| r.keep_going() && go) {
+            for i in (0..runs).filter(|&i| alive[i]) {
+                status[i] = Status::Stopped { t };
+            }
+            break;
+        }
         if any_noise {
             let k = sample_index(t, p0.noise_period);
             while next_noise <= k {

@@ -23,7 +23,7 @@ use serde::Deserialize;
 use crate::error::Error;
 use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
-use crate::params::{ControllerKind, Kind, PaperRun, Params, Value, VOCABULARY};
+use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
 use crate::lanes::Real;
 use crate::simulate::{run_batch, run_with, BatchKey, BatchLanes, NoiseInput, Status};
 
@@ -411,10 +411,15 @@ impl Sweep {
                     Axis::Normal { low, high, .. } => vec![*low, *high],
                     Axis::Choices(_) => vec![],
                 };
-                for x in ends {
+                for &x in &ends {
                     if !range.contains(x) {
                         return Err(Error::out_of_range(&ax.name, x, format!("{} (in {field})", range.describe())));
                     }
+                }
+                // An interval's ends in range do not make its inside so when the range has a
+                // hole: c2 != 0 must not be drawn from [-1, 1].
+                if range == Range::NonZero && !matches!(axis, Axis::Grid(_)) && ends[0] < 0.0 && ends[1] > 0.0 {
+                    return Err(Error::out_of_range(&ax.name, 0.0, format!("{}: the interval [{}, {}] of {field} contains 0", range.describe(), ends[0], ends[1])));
                 }
             }
             match &axis {
@@ -559,6 +564,8 @@ fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), Error>) -> Row {
     let (status, metrics, message) = match outcome {
         Ok((m, Status::Completed)) => (RunStatus::Completed, m.values(), String::new()),
         Ok((m, Status::Diverged { t })) => (RunStatus::Diverged(t), m.values(), String::new()),
+        // Sweeps record with `()`, which never stops a run; kept honest all the same.
+        Ok((_, Status::Stopped { t })) => (RunStatus::Invalid, [f64::NAN; 25], format!("stopped at t = {t}")),
         Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
     };
     let step_ratio = if c.controller == ControllerKind::Ftsmc { c.params.ftsmc_step_ratio() } else { f64::NAN };
@@ -652,6 +659,8 @@ mod tests {
             ("[[axes]]\nname = \"m_c\"\nvalues = [1]\nuniform = [1, 2]", "axes[0] (m_c)"),
             ("bogus = 1", "toml"),
             ("samples = 1099511627776\n[[axes]]\nname = \"m_c\"\nuniform = [1, 2]", "samples"),
+            ("samples = 4\n[[axes]]\nname = \"c2\"\nuniform = [-0.1, 0.1]", "c2"),
+            ("samples = 4\n[[axes]]\nname = \"c2\"\nsobol = [-0.1, 0.1]", "c2"),
         ] {
             let err = Sweep::from_toml(text).unwrap_err();
             assert_eq!(err.parameter(), field, "{text}: {err}");

@@ -1,0 +1,32 @@
+//! What every fuzz input must satisfy, shared by the fuzz targets and by the
+//! corpus replay test of `ftsmc-core` (`tests/fuzz_corpus.rs`, run in CI).
+
+use ftsmc_core::sweep::{Sweep, MAX_RUNS};
+use ftsmc_core::Error;
+
+/// A parse-and-check outcome must be a checked sweep whose runs can all be
+/// configured, or an error that names its parameter and says why; never a panic.
+pub fn exercise(outcome: Result<Sweep, Error>) {
+    match outcome {
+        Ok(sweep) => {
+            let n = sweep.n_runs;
+            assert!((1..=MAX_RUNS).contains(&n), "a checked sweep has 1..=2^40 runs, got {n}");
+            // The first, the last and a spread of runs between: `config` asserts that every
+            // axis value lies in its parameter's range.
+            for k in 0..8u64 {
+                let i = if k == 7 { n - 1 } else { (n / 7).saturating_mul(k).min(n - 1) };
+                let c = sweep.config(i);
+                assert_eq!(c.values.len(), sweep.names.len());
+                // The combination may still fail its cross-checks (h vs t_end, ...): that is
+                // a reported error, not a panic.
+                if let Err(e) = c.params.validate() {
+                    assert!(!e.parameter().is_empty() && !e.to_string().is_empty());
+                }
+            }
+        }
+        Err(e) => {
+            assert!(!e.parameter().is_empty(), "an error names its parameter: {e}");
+            assert!(!e.to_string().is_empty());
+        }
+    }
+}

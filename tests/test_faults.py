@@ -1,0 +1,167 @@
+"""Faults: SIGKILL while writing Parquet, Ctrl-C during one long run, work too big to start."""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import ftsmc
+from ftsmc import _limits
+
+#: 600 runs in chunks of 20, on one thread: about 30 chunk files, then the merge.
+KILL_SPEC = {
+    "run": "noisy_mass",
+    "controllers": ["ftsmc", "pid"],
+    "samples": 300,
+    "seed": 11,
+    "set": {"t_end": 20.0},
+    "axes": [{"name": "m_c", "lhs": [0.6, 1.2]}, {"name": "chi", "uniform": [0.5, 10.0]}],
+}
+CHUNK = 20
+
+WRITER = textwrap.dedent(
+    """
+    import json, sys, time, ftsmc
+    import pandas, pyarrow.parquet  # imported before the clock starts: kills land in the sweep
+    spec = json.loads(sys.argv[2])
+    print("started", flush=True)
+    t0 = time.perf_counter()
+    ftsmc.sweep(spec, threads=1, out=sys.argv[1], chunk_size=int(sys.argv[3]), progress=False)
+    print("done", time.perf_counter() - t0, flush=True)
+    """
+)
+
+
+def frames_equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    assert list(a.columns) == list(b.columns)
+    pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True), check_exact=True)
+
+
+def start_writer(out: Path) -> subprocess.Popen:
+    import json
+
+    p = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(out), json.dumps(KILL_SPEC), str(CHUNK)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    assert p.stdout.readline().strip() == "started"
+    return p
+
+
+def kill_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
+    """SIGKILL a writing sweep at `trials` random moments; after each, check what reads back, resume, compare.
+
+    Returns how many kills landed in each phase and the rows lost (rows of the
+    resumed file missing or different from the uninterrupted sweep's).
+    """
+    reference = ftsmc.sweep(KILL_SPEC)
+    out = tmp_path / "calibrate.parquet"
+    with start_writer(out) as p:
+        line = p.stdout.readline().split()
+        p.wait(timeout=120)
+    assert line[0] == "done", "the uninterrupted writer finished"
+    frames_equal(reference, pd.read_parquet(out))
+    duration = float(line[1])
+    parts_dir = lambda o: o.with_name(o.name + ".parts")  # noqa: E731
+    phases = {"before the first chunk": 0, "between chunks": 0, "every chunk, during the merge": 0, "merged, folder not yet removed": 0, "finished": 0}
+    rows_lost = 0
+    partial_rows = []
+    for trial in range(trials):
+        out = tmp_path / f"kill-{trial}.parquet"
+        with start_writer(out) as p:
+            time.sleep(rng.uniform(0.0, 1.1 * duration))
+            p.send_signal(signal.SIGKILL)
+            p.wait(timeout=30)
+        has_file, has_parts = out.exists(), any(parts_dir(out).glob("part-*.parquet"))
+        if has_file:
+            frames_equal(reference, pd.read_parquet(out))  # the rename is atomic: a file is whole
+            phases["merged, folder not yet removed" if parts_dir(out).exists() else "finished"] += 1
+        elif has_parts:
+            # What was written reads back: whole chunks, in run order, each identical to
+            # the uninterrupted sweep's rows (one thread: the chunks are a prefix).
+            with pytest.warns(RuntimeWarning, match="unfinished sweep"):
+                partial = ftsmc.read_sweep(out)
+            assert 0 < len(partial) <= len(reference)
+            phases["between chunks" if len(partial) < len(reference) else "every chunk, during the merge"] += 1
+            frames_equal(reference.iloc[: len(partial)], partial)
+            partial_rows.append(len(partial))
+        else:
+            phases["before the first chunk"] += 1
+        assert ftsmc.sweep(KILL_SPEC, out=out, threads=1, chunk_size=CHUNK) == out  # resume
+        resumed = pd.read_parquet(out)
+        assert not parts_dir(out).exists()
+        same = (resumed.reset_index(drop=True) == reference.reset_index(drop=True)) | (resumed.isna() & reference.isna())
+        rows_lost += int(len(reference) - same.all(axis=1).sum()) + abs(len(reference) - len(resumed))
+        frames_equal(reference, resumed)
+    return {"trials": trials, "phases": phases, "rows_lost": rows_lost, "partial_rows": partial_rows, "writer_seconds": duration}
+
+
+def test_sigkill_while_writing_loses_no_row(tmp_path):
+    stats = kill_and_resume(tmp_path, trials=4, rng=random.Random(20261212))
+    assert stats["rows_lost"] == 0
+
+
+@pytest.mark.slow
+def test_sigkill_campaign(tmp_path):
+    """The figures of the closing note: FTSMC_KILL_TRIALS random kills (default 40)."""
+    trials = int(os.environ.get("FTSMC_KILL_TRIALS", "40"))
+    stats = kill_and_resume(tmp_path, trials=trials, rng=random.Random(int(os.environ.get("FTSMC_KILL_SEED", "1"))))
+    print("\nkill-and-resume:", stats)
+    assert stats["rows_lost"] == 0
+
+
+def test_ctrl_c_stops_one_long_simulate_within_a_second():
+    script = textwrap.dedent(
+        """
+        import sys, time, ftsmc
+        print("started", flush=True)
+        try:
+            ftsmc.simulate("noisy_mass", "ftsmc", t_end=1e5)  # 1e7 steps: several seconds
+        except KeyboardInterrupt:
+            print("interrupted", time.perf_counter(), flush=True)
+            sys.exit(0)
+        print("completed", flush=True)
+        sys.exit(3)
+        """
+    )
+    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
+        assert p.stdout.readline().strip() == "started"
+        time.sleep(0.5)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        line = p.stdout.readline().split()
+        p.wait(timeout=60)
+    assert line and line[0] == "interrupted" and p.returncode == 0, line
+    assert float(line[1]) - sent < 1.0
+
+
+def test_a_trajectory_too_big_for_memory_is_refused_with_the_numbers(monkeypatch):
+    monkeypatch.setattr(_limits, "available_memory", lambda: 100_000_000)  # 100 MB
+    with pytest.raises(ftsmc.ParameterError, match=r"10,000,001 samples needs about 0.8 GB.*0.1 GB") as info:
+        ftsmc.simulate("nominal", "pid", t_end=1e5)
+    assert info.value.parameter == "t_end"
+    assert ftsmc.simulate("nominal", "pid", t_end=100.0).status == "completed"  # 0.8 MB is fine
+
+
+def test_an_in_memory_sweep_too_big_for_memory_is_refused_with_the_numbers(monkeypatch):
+    monkeypatch.setattr(_limits, "available_memory", lambda: 1_000_000_000)  # 1 GB
+    spec = {"samples": 5_000_000, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    with pytest.raises(ftsmc.ParameterError, match=r"10,000,000 rows in memory as pandas needs about 14 GB") as info:
+        ftsmc.sweep(spec)
+    assert info.value.parameter == "out"
+
+
+def test_a_sweep_too_long_to_count_is_refused_before_it_starts():
+    spec = {"samples": 2**32 - 1, "seeds": 2**20, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    with pytest.raises(ftsmc.ParameterError, match=r"the sweep has 9007199252643840 runs; at most 2\^40") as info:
+        ftsmc.sweep(spec)
+    assert info.value.parameter == "samples"
