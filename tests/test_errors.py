@@ -99,6 +99,13 @@ def test_cross_parameter_checks():
     with pytest.raises(ftsmc.ParameterError) as info:
         ftsmc.simulate(h=1e-9, t_end=1e3)
     check_error(info, "h")
+    # Found by the bad-input campaign: these allocated without bound (the process was OOM-killed).
+    with pytest.raises(ftsmc.ParameterError, match="at most 1e8 noise samples") as info:
+        ftsmc.simulate("noisy", noise_period=5e-324)
+    check_error(info, "noise_period")
+    with pytest.raises(ftsmc.ParameterError, match="h <= t_end") as info:
+        ftsmc.simulate("noisy", h=1e300)
+    check_error(info, "h")
 
 
 @pytest.mark.parametrize(

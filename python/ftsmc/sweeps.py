@@ -293,7 +293,7 @@ def sweep(
     spec = _as_spec(spec)
     engine = spec.engine
     n_threads = _threads(threads)
-    if output not in ("pandas", "arrow", "numpy"):
+    if not isinstance(output, str) or output not in ("pandas", "arrow", "numpy"):
         raise parameter_error("output", output, "one of pandas, arrow, numpy")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
         raise parameter_error("chunk_size", chunk_size, "an integer >= 1")

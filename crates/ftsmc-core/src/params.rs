@@ -327,12 +327,23 @@ impl Params {
                 format!("dm > -(m_c + m_s/3) = {} (the mass after the step must stay > 0)", -self.mass0()),
             ));
         }
+        if self.h > self.t_end {
+            return Err(Error::out_of_range("h", self.h, format!("0 < h <= t_end = {}", self.t_end)));
+        }
         let steps = (self.t_end / self.h).ceil();
         if steps > MAX_STEPS {
             return Err(Error::out_of_range(
                 "h",
                 self.h,
                 format!("h >= t_end/{MAX_STEPS:e} = {} (at most {MAX_STEPS:e} steps per run)", self.t_end / MAX_STEPS),
+            ));
+        }
+        // One noise sample per noise_period is drawn (and, in `simulate`, kept): bound them like the steps.
+        if (self.n_steps() as f64 * self.h / self.noise_period).floor() >= MAX_STEPS {
+            return Err(Error::out_of_range(
+                "noise_period",
+                self.noise_period,
+                format!("noise_period >= t_end/{MAX_STEPS:e} = {} (at most {MAX_STEPS:e} noise samples per run)", self.t_end / MAX_STEPS),
             ));
         }
         if self.mode == Mode::Sampled {
