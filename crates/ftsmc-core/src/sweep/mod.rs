@@ -266,6 +266,9 @@ impl Sweep {
     pub fn new(spec: SweepSpec) -> Result<Sweep, Error> {
         let mut base = PaperRun::parse("run", &spec.run)?.params();
         for (name, v) in &spec.set {
+            if name.trim().is_empty() {
+                return Err(spec_error("set", format!("an empty parameter name {name:?}: each key names a parameter")));
+            }
             base.set(name, v.to_value())?;
         }
         base.validate()?;
@@ -286,6 +289,9 @@ impl Sweep {
         let mut sobol_dims = 0usize;
         let mut grid_size: u64 = 1;
         for (a, ax) in spec.axes.iter().enumerate() {
+            if ax.name.trim().is_empty() {
+                return Err(spec_error(format!("axes[{a}]"), format!("name = {:?}: the name of a parameter", ax.name)));
+            }
             let field = format!("axes[{a}] ({})", ax.name);
             let spec_of = VOCABULARY
                 .iter()
@@ -660,6 +666,9 @@ mod tests {
             ("bogus = 1", "toml"),
             ("samples = 1099511627776\n[[axes]]\nname = \"m_c\"\nuniform = [1, 2]", "samples"),
             ("samples = 4\n[[axes]]\nname = \"c2\"\nuniform = [-0.1, 0.1]", "c2"),
+            // Found by cargo fuzz: an empty name was reported as the parameter ``.
+            ("[[axes]]\nname = \"\"\nlogspace = [1.001, 0.02, 9]", "axes[0]"),
+            ("[set]\n\"\" = 1", "set"),
             ("samples = 4\n[[axes]]\nname = \"c2\"\nsobol = [-0.1, 0.1]", "c2"),
         ] {
             let err = Sweep::from_toml(text).unwrap_err();
