@@ -52,8 +52,27 @@ pub trait Real:
     fn lt(self, b: Self) -> Self::Mask;
     /// `a >= b`.
     fn ge(self, b: Self) -> Self::Mask;
+    /// `a <= b`.
+    fn le(self, b: Self) -> Self::Mask;
+    /// `x` is NaN.
+    fn is_nan(self) -> Self::Mask;
+    /// A mask from a function of the lane index.
+    fn mask_from_fn(f: impl FnMut(usize) -> bool) -> Self::Mask;
+    /// `a && b`, lane by lane.
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `!a`, lane by lane.
+    fn not(a: Self::Mask) -> Self::Mask;
+    /// Whether any lane of the mask is set.
+    fn any(a: Self::Mask) -> bool;
+    /// Lane `i` of the mask.
+    fn mask_lane(a: Self::Mask, i: usize) -> bool;
     /// `if mask { a } else { b }`, lane by lane.
     fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// `x` is finite (neither ±inf nor NaN), as `f64::is_finite`.
+    #[inline(always)]
+    fn is_finite(self) -> Self::Mask {
+        self.abs().lt(Self::splat(f64::INFINITY))
+    }
     /// `x^y` by [`pow_kernel`], lane by lane.
     fn pow(self, y: Self) -> Self;
     /// `sgn(x)`: −1, 0, +1; NaN stays NaN (as [`crate::math::sgn`]).
@@ -99,6 +118,34 @@ impl Real for f64 {
     #[inline(always)]
     fn ge(self, b: Self) -> bool {
         self >= b
+    }
+    #[inline(always)]
+    fn le(self, b: Self) -> bool {
+        self <= b
+    }
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        f64::is_nan(self)
+    }
+    #[inline(always)]
+    fn mask_from_fn(mut f: impl FnMut(usize) -> bool) -> bool {
+        f(0)
+    }
+    #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a & b
+    }
+    #[inline(always)]
+    fn not(a: bool) -> bool {
+        !a
+    }
+    #[inline(always)]
+    fn any(a: bool) -> bool {
+        a
+    }
+    #[inline(always)]
+    fn mask_lane(a: bool, _i: usize) -> bool {
+        a
     }
     #[inline(always)]
     fn select(mask: bool, a: Self, b: Self) -> Self {
@@ -154,8 +201,23 @@ impl<const N: usize> Neg for Lanes<N> {
     }
 }
 
+/// A lane-wise condition of [`Lanes`]: all ones (true) or all zeros (false) per lane,
+/// as the vector compare instructions produce it, so selects are bitwise blends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct LaneMask<const N: usize>(pub [u64; N]);
+
+#[inline(always)]
+fn bits(c: bool) -> u64 {
+    if c {
+        u64::MAX
+    } else {
+        0
+    }
+}
+
 impl<const N: usize> Real for Lanes<N> {
-    type Mask = [bool; N];
+    type Mask = LaneMask<N>;
     const LANES: usize = N;
     #[inline(always)]
     fn splat(x: f64) -> Self {
@@ -174,20 +236,48 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(self.0.map(f64::abs))
     }
     #[inline(always)]
-    fn gt(self, b: Self) -> [bool; N] {
-        core::array::from_fn(|i| self.0[i] > b.0[i])
+    fn gt(self, b: Self) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| bits(self.0[i] > b.0[i])))
     }
     #[inline(always)]
-    fn lt(self, b: Self) -> [bool; N] {
-        core::array::from_fn(|i| self.0[i] < b.0[i])
+    fn lt(self, b: Self) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| bits(self.0[i] < b.0[i])))
     }
     #[inline(always)]
-    fn ge(self, b: Self) -> [bool; N] {
-        core::array::from_fn(|i| self.0[i] >= b.0[i])
+    fn ge(self, b: Self) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| bits(self.0[i] >= b.0[i])))
     }
     #[inline(always)]
-    fn select(mask: [bool; N], a: Self, b: Self) -> Self {
-        Lanes(core::array::from_fn(|i| if mask[i] { a.0[i] } else { b.0[i] }))
+    fn le(self, b: Self) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| bits(self.0[i] <= b.0[i])))
+    }
+    #[inline(always)]
+    fn is_nan(self) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| bits(self.0[i].is_nan())))
+    }
+    #[inline(always)]
+    fn mask_from_fn(mut f: impl FnMut(usize) -> bool) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| bits(f(i))))
+    }
+    #[inline(always)]
+    fn and(a: LaneMask<N>, b: LaneMask<N>) -> LaneMask<N> {
+        LaneMask(core::array::from_fn(|i| a.0[i] & b.0[i]))
+    }
+    #[inline(always)]
+    fn not(a: LaneMask<N>) -> LaneMask<N> {
+        LaneMask(a.0.map(|x| !x))
+    }
+    #[inline(always)]
+    fn any(a: LaneMask<N>) -> bool {
+        a.0.iter().fold(0, |acc, &x| acc | x) != 0
+    }
+    #[inline(always)]
+    fn mask_lane(a: LaneMask<N>, i: usize) -> bool {
+        a.0[i] != 0
+    }
+    #[inline(always)]
+    fn select(mask: LaneMask<N>, a: Self, b: Self) -> Self {
+        Lanes(core::array::from_fn(|i| f64::from_bits((a.0[i].to_bits() & mask.0[i]) | (b.0[i].to_bits() & !mask.0[i]))))
     }
     #[inline(always)]
     fn pow(self, y: Self) -> Self {

@@ -5,6 +5,8 @@
 //! `t_event` on the grid the windows `[0, t_event)` and `[t_event, t_end]`
 //! split the run exactly. `e1` here is the *true* tracking error `x1 − x1d`.
 
+use crate::lanes::Real;
+
 /// Tracking-error metrics over one time window.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ErrorWindow {
@@ -79,161 +81,197 @@ impl Metrics {
     }
 }
 
-#[derive(Debug, Clone, Copy, Default)]
-struct WindowSums {
-    iae: f64,
-    ise: f64,
-    itae: f64,
-    max_abs: f64,
-    duration: f64,
+/// Sums of one window, lane by lane.
+#[derive(Debug, Clone, Copy)]
+struct WindowSums<T: Real> {
+    iae: T,
+    ise: T,
+    itae: T,
+    max_abs: T,
+    duration: T,
 }
 
-impl WindowSums {
-    fn add_interval(&mut self, t0: f64, e0: f64, t1: f64, e1: f64) {
+impl<T: Real> WindowSums<T> {
+    fn new() -> Self {
+        let zero = T::splat(0.0);
+        WindowSums { iae: zero, ise: zero, itae: zero, max_abs: zero, duration: zero }
+    }
+
+    /// The trapezoid over `[t0, t1]`, in the lanes of `on`.
+    #[inline(always)]
+    fn add_interval(&mut self, t0: T, e0: T, t1: T, e1: T, on: T::Mask) {
         let dt = t1 - t0;
         let (a0, a1) = (e0.abs(), e1.abs());
-        self.iae += 0.5 * (a0 + a1) * dt;
-        self.ise += 0.5 * (e0 * e0 + e1 * e1) * dt;
-        self.itae += 0.5 * (t0 * a0 + t1 * a1) * dt;
-        self.duration += dt;
+        let half = T::splat(0.5);
+        self.iae = T::select(on, self.iae + half * (a0 + a1) * dt, self.iae);
+        self.ise = T::select(on, self.ise + half * (e0 * e0 + e1 * e1) * dt, self.ise);
+        self.itae = T::select(on, self.itae + half * (t0 * a0 + t1 * a1) * dt, self.itae);
+        self.duration = T::select(on, self.duration + dt, self.duration);
     }
 
-    fn add_sample(&mut self, e: f64) {
-        self.max_abs = crate::math::max_keep_nan(e.abs(), self.max_abs);
+    /// `max |e|` with the sample `e`, in the lanes of `on`.
+    #[inline(always)]
+    fn add_sample(&mut self, e: T, on: T::Mask) {
+        self.max_abs = T::select(on, max_keep_nan(e.abs(), self.max_abs), self.max_abs);
     }
 
-    fn finish(&self) -> ErrorWindow {
-        let rms = if self.duration > 0.0 { (self.ise / self.duration).sqrt() } else { f64::NAN };
-        ErrorWindow { rms, max_abs: self.max_abs, iae: self.iae, ise: self.ise, itae: self.itae, duration: self.duration }
+    fn finish(&self, i: usize) -> ErrorWindow {
+        let (ise, duration) = (self.ise.lane(i), self.duration.lane(i));
+        let rms = if duration > 0.0 { (ise / duration).sqrt() } else { f64::NAN };
+        ErrorWindow { rms, max_abs: self.max_abs.lane(i), iae: self.iae.lane(i), ise, itae: self.itae.lane(i), duration }
     }
 }
 
-/// Tracks since when a signal has stayed inside its band.
+/// [`crate::math::max_keep_nan`] lane by lane: `if a < b { b } else { a }`.
+#[inline(always)]
+fn max_keep_nan<T: Real>(a: T, b: T) -> T {
+    T::select(a.lt(b), b, a)
+}
+
+/// Tracks, lane by lane, since when a signal has stayed inside its band
+/// (NaN stands for "not yet" in `entry` and `inside_since`; `seen` is 1 once a sample counted).
 #[derive(Debug, Clone, Copy)]
-struct Settling {
-    band: f64,
-    entry: Option<f64>,
-    inside_since: Option<f64>,
-    seen: bool,
+struct Settling<T: Real> {
+    band: T,
+    entry: T,
+    inside_since: T,
+    seen: T,
 }
 
-impl Settling {
-    fn new(band: f64) -> Self {
-        Settling { band, entry: None, inside_since: None, seen: false }
+impl<T: Real> Settling<T> {
+    fn new(band: T) -> Self {
+        Settling { band, entry: T::splat(f64::NAN), inside_since: T::splat(f64::NAN), seen: T::splat(0.0) }
     }
 
-    fn push(&mut self, t: f64, x: f64) {
-        if x.is_nan() {
-            return; // a law without this variable
-        }
-        self.seen = true;
-        if x.abs() <= self.band {
-            self.entry.get_or_insert(t);
-            self.inside_since.get_or_insert(t);
-        } else {
-            self.inside_since = None;
-        }
+    /// The sample `x` at `t`, in the lanes of `on`; a NaN `x` (a law without this variable) is skipped.
+    #[inline(always)]
+    fn push(&mut self, t: T, x: T, on: T::Mask) {
+        let valid = T::and(on, T::not(x.is_nan()));
+        let within = x.abs().le(self.band);
+        let inside = T::and(valid, within);
+        let outside = T::and(valid, T::not(within));
+        self.entry = T::select(T::and(inside, self.entry.is_nan()), t, self.entry);
+        self.inside_since = T::select(T::and(inside, self.inside_since.is_nan()), t, T::select(outside, T::splat(f64::NAN), self.inside_since));
+        self.seen = T::select(valid, T::splat(1.0), self.seen);
     }
 
-    fn settle(&self) -> f64 {
-        match (self.seen, self.inside_since) {
+    fn settle(&self, i: usize) -> f64 {
+        self.time(i, self.inside_since.lane(i))
+    }
+
+    fn entry(&self, i: usize) -> f64 {
+        self.time(i, self.entry.lane(i))
+    }
+
+    /// NaN if lane `i` never saw a sample, +inf if `t` is "not yet", else `t`.
+    fn time(&self, i: usize, t: f64) -> f64 {
+        match (self.seen.lane(i) != 0.0, t.is_nan()) {
             (false, _) => f64::NAN,
-            (true, Some(t)) => t,
-            (true, None) => f64::INFINITY,
-        }
-    }
-
-    fn entry(&self) -> f64 {
-        match (self.seen, self.entry) {
-            (false, _) => f64::NAN,
-            (true, Some(t)) => t,
-            (true, None) => f64::INFINITY,
+            (true, false) => t,
+            (true, true) => f64::INFINITY,
         }
     }
 }
 
-/// Accumulates [`Metrics`] one output sample at a time.
+/// Accumulates [`Metrics`] one output sample at a time, for one run (`f64`) or for
+/// the lanes of a batch. Every lane performs the operations the one-run case does,
+/// so a run's metrics are bit-identical whichever path computed them.
 #[derive(Debug, Clone)]
-pub struct MetricsAccumulator {
-    t_event: f64,
-    prev: Option<(f64, f64, f64)>, // (t, e1, u)
-    whole: WindowSums,
-    pre: WindowSums,
-    post: WindowSums,
-    u_l2: f64,
-    u_max_abs: f64,
-    u_tv: f64,
-    sigma: Settling,
-    sigma_pre: Settling,
-    s: Settling,
-    samples: usize,
-    t_final: f64,
+pub struct MetricsLanes<T: Real> {
+    t_event: T,
+    prev: Option<(T, T, T)>, // (t, e1, u): every lane alive now has pushed every earlier sample
+    whole: WindowSums<T>,
+    pre: WindowSums<T>,
+    post: WindowSums<T>,
+    u_l2: T,
+    u_max_abs: T,
+    u_tv: T,
+    sigma: Settling<T>,
+    sigma_pre: Settling<T>,
+    s: Settling<T>,
+    samples: T,
+    t_final: T,
 }
 
-impl MetricsAccumulator {
-    /// A fresh accumulator splitting at `t_event`, with the bands of σ and s.
-    pub fn new(t_event: f64, sigma_band: f64, s_band: f64) -> Self {
-        MetricsAccumulator {
+/// The accumulator of one run.
+pub type MetricsAccumulator = MetricsLanes<f64>;
+
+impl<T: Real> MetricsLanes<T> {
+    /// A fresh accumulator splitting at `t_event`, with the bands of σ and s (lane by lane).
+    pub fn new(t_event: T, sigma_band: T, s_band: T) -> Self {
+        let zero = T::splat(0.0);
+        MetricsLanes {
             t_event,
             prev: None,
-            whole: WindowSums::default(),
-            pre: WindowSums::default(),
-            post: WindowSums::default(),
-            u_l2: 0.0,
-            u_max_abs: 0.0,
-            u_tv: 0.0,
+            whole: WindowSums::new(),
+            pre: WindowSums::new(),
+            post: WindowSums::new(),
+            u_l2: zero,
+            u_max_abs: zero,
+            u_tv: zero,
             sigma: Settling::new(sigma_band),
             sigma_pre: Settling::new(sigma_band),
             s: Settling::new(s_band),
-            samples: 0,
-            t_final: 0.0,
+            samples: zero,
+            t_final: zero,
         }
     }
 
+    /// Add the sample at time `t` (true error `e1`, output `u`, sliding variables `s`, `sigma`)
+    /// to the lanes of `on` (the runs still going); the other lanes keep their values.
+    #[inline(always)]
+    pub fn push_lanes(&mut self, t: f64, e1: T, u: T, s: T, sigma: T, on: T::Mask) {
+        let t = T::splat(t);
+        if let Some((t0, e0, u0)) = self.prev {
+            let before = t0.lt(self.t_event);
+            self.whole.add_interval(t0, e0, t, e1, on);
+            self.pre.add_interval(t0, e0, t, e1, T::and(on, before));
+            self.post.add_interval(t0, e0, t, e1, T::and(on, T::not(before)));
+            self.u_l2 = T::select(on, self.u_l2 + T::splat(0.5) * (u0 * u0 + u * u) * (t - t0), self.u_l2);
+            self.u_tv = T::select(on, self.u_tv + (u - u0).abs(), self.u_tv);
+        }
+        let before = t.lt(self.t_event);
+        self.whole.add_sample(e1, on);
+        self.pre.add_sample(e1, T::and(on, before));
+        self.post.add_sample(e1, T::and(on, T::not(before)));
+        self.sigma_pre.push(t, sigma, T::and(on, before));
+        self.u_max_abs = T::select(on, max_keep_nan(u.abs(), self.u_max_abs), self.u_max_abs);
+        self.sigma.push(t, sigma, on);
+        self.s.push(t, s, on);
+        self.prev = Some((t, e1, u));
+        self.samples = T::select(on, self.samples + T::splat(1.0), self.samples);
+        self.t_final = T::select(on, t, self.t_final);
+    }
+
+    /// The metrics of lane `i`'s samples so far; `finite` says whether its run reached its end.
+    pub fn finish_lane(&self, i: usize, finite: bool) -> Metrics {
+        Metrics {
+            whole: self.whole.finish(i),
+            pre: self.pre.finish(i),
+            post: self.post.finish(i),
+            u_l2: self.u_l2.lane(i),
+            u_max_abs: self.u_max_abs.lane(i),
+            u_total_variation: self.u_tv.lane(i),
+            sigma_entry: self.sigma.entry(i),
+            sigma_settle: self.sigma.settle(i),
+            sigma_settle_pre: self.sigma_pre.settle(i),
+            s_settle: self.s.settle(i),
+            finite,
+            t_final: self.t_final.lane(i),
+            samples: self.samples.lane(i) as usize,
+        }
+    }
+}
+
+impl MetricsLanes<f64> {
     /// Add the sample at time `t` (true error `e1`, output `u`, sliding variables `s`, `sigma`).
     pub fn push(&mut self, t: f64, e1: f64, u: f64, s: f64, sigma: f64) {
-        if let Some((t0, e0, u0)) = self.prev {
-            self.whole.add_interval(t0, e0, t, e1);
-            if t0 < self.t_event {
-                self.pre.add_interval(t0, e0, t, e1);
-            } else {
-                self.post.add_interval(t0, e0, t, e1);
-            }
-            self.u_l2 += 0.5 * (u0 * u0 + u * u) * (t - t0);
-            self.u_tv += (u - u0).abs();
-        }
-        self.whole.add_sample(e1);
-        if t < self.t_event {
-            self.pre.add_sample(e1);
-            self.sigma_pre.push(t, sigma);
-        } else {
-            self.post.add_sample(e1);
-        }
-        self.u_max_abs = crate::math::max_keep_nan(u.abs(), self.u_max_abs);
-        self.sigma.push(t, sigma);
-        self.s.push(t, s);
-        self.prev = Some((t, e1, u));
-        self.samples += 1;
-        self.t_final = t;
+        self.push_lanes(t, e1, u, s, sigma, true);
     }
 
     /// The metrics of the samples pushed so far; `finite` says whether the run reached its end.
     pub fn finish(&self, finite: bool) -> Metrics {
-        Metrics {
-            whole: self.whole.finish(),
-            pre: self.pre.finish(),
-            post: self.post.finish(),
-            u_l2: self.u_l2,
-            u_max_abs: self.u_max_abs,
-            u_total_variation: self.u_tv,
-            sigma_entry: self.sigma.entry(),
-            sigma_settle: self.sigma.settle(),
-            sigma_settle_pre: self.sigma_pre.settle(),
-            s_settle: self.s.settle(),
-            finite,
-            t_final: self.t_final,
-            samples: self.samples,
-        }
+        self.finish_lane(0, finite)
     }
 }
 

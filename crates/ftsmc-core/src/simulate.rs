@@ -24,7 +24,7 @@ use crate::lanes::{per_lane, F64x8, Real};
 pub type BatchLanes = F64x8;
 use crate::grid::TimeGrid;
 use crate::math::{pow_kernel, sin};
-use crate::metrics::{Metrics, MetricsAccumulator};
+use crate::metrics::{Metrics, MetricsLanes};
 use crate::noise::{sample_index, NoiseSource};
 use crate::params::{AccelSource, ControllerKind, FrictionKind, Mode, Params, PhiSdot};
 use crate::plant::Plant;
@@ -89,6 +89,8 @@ pub struct Sample {
 
 /// Receives a run's samples as they are produced.
 pub trait Recorder {
+    /// Whether [`Recorder::record`] does anything (`false` skips building the samples).
+    const RECORDS: bool = true;
     /// One output sample.
     fn record(&mut self, sample: &Sample);
     /// Noise sample `k` as drawn (`k` counts up from 0).
@@ -105,6 +107,7 @@ pub const STOP_CHECK_STEPS: usize = 1 << 16;
 
 /// Records nothing: a run for its metrics alone.
 impl Recorder for () {
+    const RECORDS: bool = false;
     #[inline]
     fn record(&mut self, _sample: &Sample) {}
 }
@@ -311,6 +314,23 @@ impl BatchKey {
 /// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
 /// Panics if the runs do not share a key or there are more than eight (callers group them).
 pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>], grid: Option<&TimeGrid>) -> Result<Vec<(Metrics, Status)>, Error> {
+    run_batch_at(simd_level(), ps, controller, noise, grid)
+}
+
+/// [`run_batch`] at a given [`SimdLevel`] (capped to what this CPU has): the same numbers
+/// at every level, which the tests check.
+pub fn run_batch_at(
+    level: SimdLevel,
+    ps: &[Params],
+    controller: ControllerKind,
+    noise: &[NoiseInput<'_>],
+    grid: Option<&TimeGrid>,
+) -> Result<Vec<(Metrics, Status)>, Error> {
+    let level = match (level, simd_level()) {
+        (_, SimdLevel::Portable) | (SimdLevel::Portable, _) => SimdLevel::Portable,
+        (SimdLevel::Avx512, SimdLevel::Avx2) => SimdLevel::Avx2,
+        (wanted, _) => wanted,
+    };
     assert!(!ps.is_empty() && ps.len() <= BatchLanes::LANES && ps.len() == noise.len());
     let key = BatchKey::of(&ps[0], controller);
     assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
@@ -321,11 +341,60 @@ pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<
     }
     let mut recorders: Vec<()> = vec![(); ps.len()];
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports AVX2 and FMA, checked just above.
-        return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) });
+    match level {
+        // SAFETY: `simd_level` found the CPU supports the features each path is compiled for.
+        SimdLevel::Avx512 => return Ok(unsafe { dispatch_avx512(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Portable => {}
     }
     Ok(dispatch::<BatchLanes, ()>(ps, controller, sources, &mut recorders, grid))
+}
+
+/// The widest instruction set the batch path uses on this CPU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimdLevel {
+    /// AVX-512 F/DQ/VL: one register holds a batch's eight lanes.
+    Avx512,
+    /// AVX2 and FMA: two registers per eight lanes.
+    Avx2,
+    /// Whatever the compile target allows.
+    Portable,
+}
+
+/// The [`SimdLevel`] batches run at: the best the CPU has, capped by the environment
+/// variable `FTSMC_SIMD` (`avx2` or `portable`; for benchmarks and as an escape hatch).
+/// The numbers are the same at every level; only the speed differs.
+pub fn simd_level() -> SimdLevel {
+    static LEVEL: std::sync::OnceLock<SimdLevel> = std::sync::OnceLock::new();
+    *LEVEL.get_or_init(|| {
+        let cap = std::env::var("FTSMC_SIMD").unwrap_or_default();
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::is_x86_feature_detected as has;
+            if cap != "avx2" && cap != "portable" && has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx2") && has!("fma") {
+                return SimdLevel::Avx512;
+            }
+            if cap != "portable" && has!("avx2") && has!("fma") {
+                return SimdLevel::Avx2;
+            }
+        }
+        let _ = cap;
+        SimdLevel::Portable
+    })
+}
+
+/// [`dispatch`] on the batch lanes compiled for AVX-512 (one register holds the eight
+/// lanes). Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn dispatch_avx512(
+    ps: &[Params],
+    controller: ControllerKind,
+    sources: Vec<NoiseSource<'_>>,
+    recorders: &mut [()],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
+    dispatch::<BatchLanes, ()>(ps, controller, sources, recorders, grid)
 }
 
 /// [`dispatch`] on the batch lanes compiled for AVX2 and FMA. The IEEE operations per
@@ -416,7 +485,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let control_period = T::splat(steps_per_control as f64 * h);
 
     let mut cl = ClosedLoop { grid, step: 0, plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
-    let mut acc: Vec<MetricsAccumulator> = ps.iter().map(|p| MetricsAccumulator::new(p.t_event, p.sigma_band, p.s_band)).collect();
+    let mut acc = MetricsLanes::<T>::new(per_lane(ps, |p| p.t_event), per_lane(ps, |p| p.sigma_band), per_lane(ps, |p| p.s_band));
     let mut y = State::new(per_lane(ps, |p| p.x1_0), per_lane(ps, |p| p.x2_0), T::splat(0.0));
     let mut next_noise = 0usize;
     let nan = T::splat(f64::NAN);
@@ -424,7 +493,8 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let mut status = vec![Status::Completed; runs];
     let mut alive = vec![true; runs];
     let mut n_alive = runs;
-    let x1_max: Vec<f64> = ps.iter().map(|p| p.x1_max).collect();
+    let x1_max: T = per_lane(ps, |p| p.x1_max);
+    let mut alive_mask = T::mask_from_fn(|i| i < runs);
     let mut drawn = vec![[0.0f64; 2]; runs]; // this step's noise, one row per run
 
     for n in 0..=n_steps {
@@ -458,37 +528,46 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
         }
         let ev = cl.evaluate(t, &y);
         let rates = if sampled { last_rates } else { ev.rates };
-        for i in 0..runs {
-            if !alive[i] {
-                continue;
-            }
-            let (u, accel, z) = (ev.u.lane(i), ev.accel.lane(i), y[2].lane(i));
-            // Finiteness and the bound are tested before anything clamps: a NaN fails `<=`.
-            if !(u.is_finite() && accel.is_finite() && z.is_finite() && y[0].lane(i).abs() <= x1_max[i]) {
+        // Finiteness and the bound are tested before anything clamps: a NaN fails `<=`.
+        let healthy = T::and(T::and(ev.u.is_finite(), ev.accel.is_finite()), T::and(y[2].is_finite(), y[0].abs().le(x1_max)));
+        if T::any(T::and(alive_mask, T::not(healthy))) {
+            for i in 0..runs {
+                if !alive[i] || T::mask_lane(healthy, i) {
+                    continue;
+                }
                 status[i] = Status::Diverged { t };
                 alive[i] = false;
                 n_alive -= 1;
-                continue;
             }
-            let r = &ev.reference;
-            let reference = ReferenceSample { x1d: r.x1d.lane(i), x2d: r.x2d.lane(i), x2d_dot: r.x2d_dot.lane(i), x2d_ddot: r.x2d_ddot.lane(i) };
-            let (x1, s, sigma) = (y[0].lane(i), rates.s.lane(i), rates.sigma.lane(i));
-            let e1 = x1 - reference.x1d;
-            recorders[i].record(&Sample { t, x1, x2: y[1].lane(i), u, reference, e1, s, sigma, accel });
-            acc[i].push(t, e1, u, s, sigma);
+            alive_mask = T::mask_from_fn(|i| i < runs && alive[i]);
         }
+        let e1 = y[0] - ev.reference.x1d;
+        if Rec::RECORDS {
+            for i in (0..runs).filter(|&i| alive[i]) {
+                let r = &ev.reference;
+                let reference = ReferenceSample { x1d: r.x1d.lane(i), x2d: r.x2d.lane(i), x2d_dot: r.x2d_dot.lane(i), x2d_ddot: r.x2d_ddot.lane(i) };
+                let (x1, s, sigma) = (y[0].lane(i), rates.s.lane(i), rates.sigma.lane(i));
+                recorders[i].record(&Sample { t, x1, x2: y[1].lane(i), u: ev.u.lane(i), reference, e1: e1.lane(i), s, sigma, accel: ev.accel.lane(i) });
+            }
+        }
+        acc.push_lanes(t, e1, ev.u, rates.s, rates.sigma, alive_mask);
         if n_alive == 0 || n == n_steps {
             break;
         }
         let y_next = bs3_step_with_k1(&mut cl, t, &y, h, &ev.dy);
-        for i in 0..runs {
-            if alive[i] && !(y_next[0].lane(i).is_finite() && y_next[1].lane(i).is_finite() && y_next[2].lane(i).is_finite()) {
+        let finite = T::and(y_next[0].is_finite(), T::and(y_next[1].is_finite(), y_next[2].is_finite()));
+        if T::any(T::and(alive_mask, T::not(finite))) {
+            for i in 0..runs {
+                if !alive[i] || T::mask_lane(finite, i) {
+                    continue;
+                }
                 status[i] = Status::Diverged { t: (n + 1) as f64 * h };
                 alive[i] = false;
                 n_alive -= 1;
             }
+            alive_mask = T::mask_from_fn(|i| i < runs && alive[i]);
         }
         y = y_next;
     }
-    (0..runs).map(|i| (acc[i].finish(status[i] == Status::Completed), status[i])).collect()
+    (0..runs).map(|i| (acc.finish_lane(i, status[i] == Status::Completed), status[i])).collect()
 }

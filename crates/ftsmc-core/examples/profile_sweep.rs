@@ -1,0 +1,10 @@
+//! A single-thread FTSMC sweep for profilers (callgrind, perf): `cargo run --release --example profile_sweep -- 400`.
+fn main() {
+    let n: u64 = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(400);
+    let spec = format!("run = \"noisy_mass\"\ncontrollers = [\"ftsmc\"]\nsamples = {n}\nseed = 1\n[[axes]]\nname = \"m_c\"\nuniform = [0.6, 1.2]\n");
+    let sweep = ftsmc_core::sweep::Sweep::from_toml(&spec).expect("valid spec");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let t0 = std::time::Instant::now();
+    let rows = sweep.run_range(0, sweep.n_runs, &pool).expect("no panic");
+    eprintln!("{} runs in {:.3} s", rows.len(), t0.elapsed().as_secs_f64());
+}
