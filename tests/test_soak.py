@@ -7,7 +7,7 @@ Not in the default suite (``-m slow``)::
 Each cycle runs what a long session does: an in-memory sweep, a Parquet sweep
 that is stopped by ``max_seconds`` and resumed, ``read_sweep``, ``rerun``, a
 plain ``simulate``, and a refused spec. After a warm-up of a quarter of the
-soak (at least a minute: allocator arenas, lazily started library thread pools
+soak (allocator arenas, lazily started library thread pools
 and imports settle; a first 10-minute soak saw one thread start at 62 s and
 stay), resident memory must stay within ``RSS_SLACK`` of its warm value and
 the open file descriptors and threads must not grow at all. A leak of one cycle's rows (about 3 MB) per cycle would pass
@@ -22,7 +22,6 @@ import pytest
 import ftsmc
 
 RSS_SLACK = 32 * 2**20
-WARM_UP = 60.0
 SPEC = {
     "run": "noisy_mass",
     "controllers": ["ftsmc", "pid"],
@@ -84,7 +83,7 @@ def test_soak_memory_and_handles_stay_flat(tmp_path):
             fh.write("t_s,cycles,runs,rss_mb,open_fds,threads\n")
             for t, c, n, rss, fds, th in samples:
                 fh.write(f"{t:.1f},{c},{n},{rss / 2**20:.1f},{fds},{th}\n")
-    warm = [s for s in samples if s[0] >= max(min(WARM_UP, seconds / 4), seconds / 4)]
+    warm = [s for s in samples if s[0] >= seconds / 4]
     assert len(warm) >= 3, "the soak ran long enough to watch"
     first, last = warm[0], warm[-1]
     peak = max(s[3] for s in warm)
