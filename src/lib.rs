@@ -3,6 +3,7 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 use ftsmc_core::params::{Kind, Range};
@@ -402,8 +403,34 @@ impl SweepEngine {
         }
         let pool = self.pool(threads)?;
         let sweep = &self.sweep;
-        let rows = py
-            .detach(|| catch_unwind(AssertUnwindSafe(|| sweep.run_range(start, end, &pool))))
+        // The runs go on a helper thread; this (the interpreter's) thread wakes every 50 ms
+        // to run the signal handlers, and on Ctrl-C stops the runs under way and raises.
+        let stop = AtomicBool::new(false);
+        let (outcome, interrupt) = py.detach(|| {
+            std::thread::scope(|scope| {
+                let (waiter, stop, pool) = (std::thread::current(), &stop, &pool);
+                let worker = scope.spawn(move || {
+                    let outcome = catch_unwind(AssertUnwindSafe(|| sweep.run_range_until(start, end, pool, stop)));
+                    waiter.unpark();
+                    outcome
+                });
+                let mut interrupt = None;
+                while !worker.is_finished() {
+                    std::thread::park_timeout(std::time::Duration::from_millis(50));
+                    if interrupt.is_none() {
+                        if let Err(e) = Python::attach(|py| py.check_signals()) {
+                            stop.store(true, Ordering::Relaxed);
+                            interrupt = Some(e);
+                        }
+                    }
+                }
+                (worker.join().unwrap_or_else(Err), interrupt)
+            })
+        });
+        if let Some(interrupt) = interrupt {
+            return Err(interrupt);
+        }
+        let rows = outcome
             .map_err(|p| panic_error(p, &format!(" (runs {start}..{end})")))?
             .map_err(|e| {
                 let err = SimulationError::new_err(e.to_string());

@@ -165,3 +165,33 @@ def test_a_sweep_too_long_to_count_is_refused_before_it_starts():
     with pytest.raises(ftsmc.ParameterError, match=r"the sweep has 9007199252643840 runs; at most 2\^40") as info:
         ftsmc.sweep(spec)
     assert info.value.parameter == "samples"
+
+
+def test_ctrl_c_stops_a_sweep_of_long_runs_within_a_second(tmp_path):
+    """Chunks hold at least a run per thread: runs of 10^7 steps are stopped inside, not between chunks."""
+    script = textwrap.dedent(
+        """
+        import sys, time, ftsmc
+        spec = {"run": "noisy", "controllers": ["ftsmc"], "samples": 2, "set": {"t_end": 1e5},
+                "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+        print("started", flush=True)
+        try:
+            ftsmc.sweep(spec, threads=2, out=sys.argv[1], progress=False)
+        except KeyboardInterrupt:
+            print("interrupted", time.perf_counter(), flush=True)
+            sys.exit(0)
+        print("completed", flush=True)
+        sys.exit(3)
+        """
+    )
+    out = tmp_path / "long.parquet"
+    with subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
+        assert p.stdout.readline().strip() == "started"
+        time.sleep(1.0)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        line = p.stdout.readline().split()
+        p.wait(timeout=60)
+    assert line and line[0] == "interrupted" and p.returncode == 0, line
+    assert float(line[1]) - sent < 1.0
+    assert not out.exists() and not any(out.with_name(out.name + ".parts").glob("part-*.parquet")), "no half chunk kept"

@@ -314,7 +314,21 @@ impl BatchKey {
 /// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
 /// Panics if the runs do not share a key or there are more than eight (callers group them).
 pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>], grid: Option<&TimeGrid>) -> Result<Vec<(Metrics, Status)>, Error> {
-    run_batch_at(simd_level(), ps, controller, noise, grid)
+    run_batch_at(simd_level(), ps, controller, noise, grid, None)
+}
+
+/// A recorder that records nothing and stops its run once the flag is set:
+/// how a sweep's caller stops long runs already under way (Ctrl-C).
+#[derive(Debug, Clone, Copy)]
+pub struct StopFlag<'a>(pub &'a std::sync::atomic::AtomicBool);
+
+impl Recorder for StopFlag<'_> {
+    const RECORDS: bool = false;
+    #[inline]
+    fn record(&mut self, _sample: &Sample) {}
+    fn keep_going(&mut self) -> bool {
+        !self.0.load(std::sync::atomic::Ordering::Relaxed)
+    }
 }
 
 /// [`run_batch`] at a given [`SimdLevel`] (capped to what this CPU has): the same numbers
@@ -325,6 +339,7 @@ pub fn run_batch_at(
     controller: ControllerKind,
     noise: &[NoiseInput<'_>],
     grid: Option<&TimeGrid>,
+    stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> Result<Vec<(Metrics, Status)>, Error> {
     let level = match (level, simd_level()) {
         (_, SimdLevel::Portable) | (SimdLevel::Portable, _) => SimdLevel::Portable,
@@ -339,7 +354,8 @@ pub fn run_batch_at(
         p.validate()?;
         sources.push(noise_source(p, *n)?);
     }
-    let mut recorders: Vec<()> = vec![(); ps.len()];
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let mut recorders = vec![StopFlag(stop.unwrap_or(&never)); ps.len()];
     #[cfg(target_arch = "x86_64")]
     match level {
         // SAFETY: `simd_level` found the CPU supports the features each path is compiled for.
@@ -347,7 +363,7 @@ pub fn run_batch_at(
         SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Portable => {}
     }
-    Ok(dispatch::<BatchLanes, ()>(ps, controller, sources, &mut recorders, grid))
+    Ok(dispatch::<BatchLanes, StopFlag<'_>>(ps, controller, sources, &mut recorders, grid))
 }
 
 /// The widest instruction set the batch path uses on this CPU.
@@ -387,14 +403,14 @@ pub fn simd_level() -> SimdLevel {
 /// lanes). Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-unsafe fn dispatch_avx512(
+unsafe fn dispatch_avx512<Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
     sources: Vec<NoiseSource<'_>>,
-    recorders: &mut [()],
+    recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<BatchLanes, ()>(ps, controller, sources, recorders, grid)
+    dispatch::<BatchLanes, Rec>(ps, controller, sources, recorders, grid)
 }
 
 /// [`dispatch`] on the batch lanes compiled for AVX2 and FMA. The IEEE operations per
@@ -403,14 +419,14 @@ unsafe fn dispatch_avx512(
 /// path), so the numbers are too; only the instructions that carry them are wider.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn dispatch_avx2(
+unsafe fn dispatch_avx2<Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
     sources: Vec<NoiseSource<'_>>,
-    recorders: &mut [()],
+    recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<BatchLanes, ()>(ps, controller, sources, recorders, grid)
+    dispatch::<BatchLanes, Rec>(ps, controller, sources, recorders, grid)
 }
 
 #[inline(always)]

@@ -38,7 +38,7 @@ fn every_level_gives_each_run_its_numbers_alone() {
                 let alone: Vec<_> = ps.iter().zip(&noise).map(|(p, z)| run_with(p, controller, *z, &mut ()).unwrap()).collect();
                 diverged += alone.iter().filter(|(_, s)| *s != ftsmc_core::Status::Completed).count();
                 for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
-                    let batch = run_batch_at(level, &ps, controller, &noise, None).unwrap();
+                    let batch = run_batch_at(level, &ps, controller, &noise, None, None).unwrap();
                     for (i, ((mb, sb), (ma, sa))) in batch.iter().zip(&alone).enumerate() {
                         assert_eq!(sb, sa, "{level:?} {controller:?} {friction} run {i}: status");
                         assert_eq!(bits(mb), bits(ma), "{level:?} {controller:?} {friction} run {i}: metrics");

@@ -16,6 +16,7 @@ pub mod sampling;
 
 use std::collections::BTreeMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::AtomicBool;
 
 use rayon::prelude::*;
 use serde::Deserialize;
@@ -25,10 +26,14 @@ use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
 use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
 use crate::lanes::Real;
-use crate::simulate::{run_batch, run_with, BatchKey, BatchLanes, NoiseInput, Status};
+use crate::simulate::{run_batch_at, run_with, simd_level, BatchKey, BatchLanes, NoiseInput, Status};
 
 /// Largest number of runs a sweep may have.
 pub const MAX_RUNS: u64 = 1 << 40;
+
+/// Runs of at most this many steps share a chunk's [`TimeGrid`] (24 bytes × 3 per step:
+/// 75 MB at most); longer runs compute their sines and cosines on the spot.
+pub const GRID_MAX_STEPS: usize = 1 << 20;
 
 /// A value in a spec: a number or a choice's name.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -525,6 +530,13 @@ impl Sweep {
     /// batch ([`run_batch`]); a row is bit-identical to [`Sweep::run`] of its index.
     /// A panic in any worker is caught and returned with the index of the run it hit.
     pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Result<Vec<Row>, RunPanic> {
+        self.run_range_until(start, end, pool, &AtomicBool::new(false))
+    }
+
+    /// [`Sweep::run_range`] that ends early once `stop` is set: runs under way stop within
+    /// [`crate::simulate::STOP_CHECK_STEPS`] steps, runs not begun are skipped, and their rows
+    /// say `invalid` ("stopped"). A caller that sets `stop` discards the rows.
+    pub fn run_range_until(&self, start: u64, end: u64, pool: &rayon::ThreadPool, stop: &AtomicBool) -> Result<Vec<Row>, RunPanic> {
         let end = end.min(self.n_runs);
         pool.install(|| {
             let configs: Vec<(u64, RunConfig)> = (start..end)
@@ -536,10 +548,16 @@ impl Sweep {
             for (k, (_, c)) in configs.iter().enumerate() {
                 groups.entry(BatchKey::of(&c.params, c.controller)).or_default().push(k);
             }
-            let grids: BTreeMap<BatchKey, TimeGrid> = groups.iter().map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params))).collect();
+            // A shared grid pays when several batches look it up, and must stay small:
+            // long runs compute their sines on the spot (the same numbers, by construction).
+            let grids: BTreeMap<BatchKey, TimeGrid> = groups
+                .iter()
+                .filter(|(_, members)| members.len() > BatchLanes::LANES && configs[members[0]].1.params.n_steps() <= GRID_MAX_STEPS)
+                .map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params)))
+                .collect();
             let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(BatchLanes::LANES).map(move |b| (key, b))).collect();
             let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
-            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, &grids[*key])).collect::<Result<_, _>>()?;
+            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, grids.get(*key), stop)).collect::<Result<_, _>>()?;
             for (k, r) in done.into_iter().flatten() {
                 rows[k] = Some(r);
             }
@@ -547,11 +565,15 @@ impl Sweep {
         })
     }
 
-    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: &TimeGrid) -> Result<Vec<(usize, Row)>, RunPanic> {
+    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: Option<&TimeGrid>, stop: &AtomicBool) -> Result<Vec<(usize, Row)>, RunPanic> {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            let stopped = || Err(spec_error("stop", "the sweep was stopped before this run began"));
+            return Ok(batch.iter().map(|&k| (k, row(configs[k].0, configs[k].1.clone(), stopped()))).collect());
+        }
         let ps: Vec<Params> = batch.iter().map(|&k| configs[k].1.params.clone()).collect();
         let noise: Vec<NoiseInput<'_>> = batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect();
         let controller = configs[batch[0]].1.controller;
-        match catch_unwind(AssertUnwindSafe(|| run_batch(&ps, controller, &noise, Some(grid)))) {
+        match catch_unwind(AssertUnwindSafe(|| run_batch_at(simd_level(), &ps, controller, &noise, grid, Some(stop)))) {
             Ok(Ok(outcomes)) => Ok(batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect()),
             // A run failing its checks fails the batch, and a panic needs its run found:
             // run each member alone, so each says why.
