@@ -33,6 +33,9 @@ if TYPE_CHECKING:  # pragma: no cover
 STATUS_NAMES = ("completed", "diverged", "invalid")
 #: Wall time one chunk of runs aims at: Ctrl-C is honoured between chunks.
 CHUNK_SECONDS = 0.25
+#: Most runs in one local chunk: keeps a chunk's arrays near glibc's mmap threshold, so
+#: resident memory stays flat over 10^7-run sweeps instead of creeping with heap fragmentation.
+MAX_CHUNK_RUNS = 16_384
 #: Rows per row group of the merged Parquet file (memory while merging is bounded by it).
 MERGE_ROW_GROUP = 65_536
 
@@ -350,7 +353,7 @@ def sweep(
                     going = finish(a, b, cols)
                     if chunk_size is None:  # aim each chunk at CHUNK_SECONDS
                         took = max(time.perf_counter() - started, 1e-6)
-                        size = int(min(max(size * CHUNK_SECONDS / took, n_threads), 2 * size, 1_000_000))
+                        size = int(min(max(size * CHUNK_SECONDS / took, n_threads), 2 * size, MAX_CHUNK_RUNS))
                     a = b
     finally:
         if bar is not None:

@@ -551,7 +551,7 @@ impl Sweep {
             // A shared grid pays when several batches look it up, and must stay small:
             // long runs compute their sines on the spot (the same numbers, by construction).
             let grids: BTreeMap<BatchKey, TimeGrid> = groups
-                .iter()
+                .par_iter()
                 .filter(|(_, members)| members.len() > BatchLanes::LANES && configs[members[0]].1.params.n_steps() <= GRID_MAX_STEPS)
                 .map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params)))
                 .collect();
