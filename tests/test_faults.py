@@ -9,6 +9,7 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -195,3 +196,27 @@ def test_ctrl_c_stops_a_sweep_of_long_runs_within_a_second(tmp_path):
     assert line and line[0] == "interrupted" and p.returncode == 0, line
     assert float(line[1]) - sent < 1.0
     assert not out.exists() and not any(out.with_name(out.name + ".parts").glob("part-*.parquet")), "no half chunk kept"
+
+
+def test_a_sweep_where_a_fifth_of_the_points_diverge_completes_and_keeps_the_rest_intact():
+    spec = {
+        "run": "noisy_mass",
+        "controllers": ["ftsmc"],
+        "samples": 12,
+        "seed": 4,
+        "set": {"t_end": 6.0},
+        "axes": [{"name": "chi", "values": [0.5, 1.0, 2.0, 4.0, 1e12]}, {"name": "m_c", "uniform": [0.6, 1.2]}],
+    }
+    rows = ftsmc.sweep(spec, threads=2)
+    assert len(rows) == 60
+    bad = rows["chi"] == 1e12
+    assert bad.sum() == 12 and (rows.loc[bad, "status"] == "diverged").all()
+    assert (rows.loc[bad, "t_diverged"] > 0).all() and (rows.loc[bad, "finite"] == 0).all()
+    healthy = rows[~bad]
+    assert (healthy["status"] == "completed").all()
+    names = ftsmc.metric_names()
+    for i in healthy["index"]:
+        alone = ftsmc.rerun(spec, int(i)).metrics
+        got = rows.loc[rows["index"] == i, names].iloc[0]
+        # Exact equality (NaN, for an empty window, equals NaN here).
+        np.testing.assert_array_equal(np.array([alone[n] for n in names]), got.to_numpy(dtype=float), err_msg=f"run {i}")
