@@ -100,9 +100,6 @@ impl<T: Real> WindowSums<T> {
     /// The trapezoid over `[t0, t1]`, in the lanes of `on`.
     #[inline(always)]
     fn add_interval(&mut self, t0: T, e0: T, t1: T, e1: T, on: T::Mask) {
-        if !T::any(on) {
-            return; // the window is closed in every lane (one run: a plain branch)
-        }
         let dt = t1 - t0;
         let (a0, a1) = (e0.abs(), e1.abs());
         let half = T::splat(0.5);
@@ -115,9 +112,6 @@ impl<T: Real> WindowSums<T> {
     /// `max |e|` with the sample `e`, in the lanes of `on`.
     #[inline(always)]
     fn add_sample(&mut self, e: T, on: T::Mask) {
-        if !T::any(on) {
-            return;
-        }
         self.max_abs = T::select(on, max_keep_nan(e.abs(), self.max_abs), self.max_abs);
     }
 
@@ -153,9 +147,6 @@ impl<T: Real> Settling<T> {
     #[inline(always)]
     fn push(&mut self, t: T, x: T, on: T::Mask) {
         let valid = T::and(on, T::not(x.is_nan()));
-        if !T::any(valid) {
-            return; // e.g. the PID, which has no s or σ
-        }
         let within = x.abs().le(self.band);
         let inside = T::and(valid, within);
         let outside = T::and(valid, T::not(within));
