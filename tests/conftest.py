@@ -15,6 +15,24 @@ def exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x
     )
 
 
+def interrupt_after(script, args, delay, timeout=60):
+    """Run `script` in a subprocess, wait for it to print "started", sleep `delay` s, send
+    SIGINT; return (the next line it prints, split; when the signal was sent; its exit code)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    with subprocess.Popen([sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
+        assert p.stdout.readline().strip() == "started"
+        time.sleep(delay)
+        sent = time.perf_counter()
+        p.send_signal(signal.SIGINT)
+        line = p.stdout.readline().split()
+        p.wait(timeout=timeout)
+    return line, sent, p.returncode
+
+
 # CI runs the property tests on a fixed set of examples (so a landing never hinges on
 # a lucky draw); a developer's run explores new ones each time.
 import os

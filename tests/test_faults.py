@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 
 import ftsmc
+from conftest import interrupt_after
 from ftsmc import _limits
 
 #: 600 runs in chunks of 20, on one thread: about 30 chunk files, then the merge.
@@ -134,14 +135,8 @@ def test_ctrl_c_stops_one_long_simulate_within_a_second():
         sys.exit(3)
         """
     )
-    with subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
-        assert p.stdout.readline().strip() == "started"
-        time.sleep(0.5)
-        sent = time.perf_counter()
-        p.send_signal(signal.SIGINT)
-        line = p.stdout.readline().split()
-        p.wait(timeout=60)
-    assert line and line[0] == "interrupted" and p.returncode == 0, line
+    line, sent, returncode = interrupt_after(script, [], 0.5)
+    assert line and line[0] == "interrupted" and returncode == 0, line
     assert float(line[1]) - sent < 1.0
 
 
@@ -186,14 +181,8 @@ def test_ctrl_c_stops_a_sweep_of_long_runs_within_a_second(tmp_path):
         """
     )
     out = tmp_path / "long.parquet"
-    with subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
-        assert p.stdout.readline().strip() == "started"
-        time.sleep(1.0)
-        sent = time.perf_counter()
-        p.send_signal(signal.SIGINT)
-        line = p.stdout.readline().split()
-        p.wait(timeout=60)
-    assert line and line[0] == "interrupted" and p.returncode == 0, line
+    line, sent, returncode = interrupt_after(script, [out], 1.0)
+    assert line and line[0] == "interrupted" and returncode == 0, line
     assert float(line[1]) - sent < 1.0
     assert not out.exists() and not any(out.with_name(out.name + ".parts").glob("part-*.parquet")), "no half chunk kept"
 

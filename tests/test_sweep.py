@@ -1,7 +1,6 @@
 """Sweeps: determinism across threads and chunks, rerun, outputs, Parquet resume, Ctrl-C, Dask."""
 
 import os
-import signal
 import subprocess
 import sys
 import textwrap
@@ -13,6 +12,7 @@ import pandas as pd
 import pytest
 
 import ftsmc
+from conftest import interrupt_after
 from ftsmc import sweeps as sweep_module
 
 SPEC = {
@@ -186,14 +186,8 @@ def test_ctrl_c_stops_within_a_second(tmp_path):
         """
     )
     out = tmp_path / "big.parquet"
-    with subprocess.Popen([sys.executable, "-c", script, str(out)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
-        assert p.stdout.readline().strip() == "started"
-        time.sleep(2.0)
-        sent = time.perf_counter()
-        p.send_signal(signal.SIGINT)
-        line = p.stdout.readline().split()
-        p.wait(timeout=30)
-    assert p.returncode == 0 and line[0] == "interrupted"
+    line, sent, returncode = interrupt_after(script, [out], 2.0, timeout=30)
+    assert returncode == 0 and line[0] == "interrupted"
     assert float(line[1]) - sent < 1.0
     assert any((tmp_path / "big.parquet.parts").glob("part-*.parquet"))
 
