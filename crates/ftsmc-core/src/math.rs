@@ -242,15 +242,6 @@ pub fn cos(x: f64) -> f64 {
     libm::cos(x)
 }
 
-/// `max(a, b)` that keeps a NaN in `a` (f64::max would return `b`).
-#[inline]
-pub fn max_keep_nan(a: f64, b: f64) -> f64 {
-    if a < b {
-        b
-    } else {
-        a
-    }
-}
 
 #[cfg(test)]
 mod tests {
@@ -319,12 +310,5 @@ mod tests {
         assert_eq!(pow_kernel(4.0, 0.5), 2.0);
         assert_eq!(pow_kernel(1e-4, -0.4), libm::pow(1e-4, -0.4));
         assert_eq!(pow_kernel(5e-324, 0.5), libm::pow(5e-324, 0.5));
-    }
-
-    #[test]
-    fn max_keep_nan_does_not_hide_nan() {
-        assert!(max_keep_nan(f64::NAN, 1e-4).is_nan());
-        assert_eq!(max_keep_nan(1e-6, 1e-4), 1e-4);
-        assert_eq!(max_keep_nan(2.0, 1e-4), 2.0);
     }
 }

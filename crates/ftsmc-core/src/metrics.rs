@@ -122,7 +122,8 @@ impl<T: Real> WindowSums<T> {
     }
 }
 
-/// [`crate::math::max_keep_nan`] lane by lane: `if a < b { b } else { a }`.
+/// `max(a, b)` lane by lane that keeps a NaN in `a` (`f64::max` would return `b`):
+/// `if a < b { b } else { a }`.
 #[inline(always)]
 fn max_keep_nan<T: Real>(a: T, b: T) -> T {
     T::select(a.lt(b), b, a)
@@ -278,6 +279,13 @@ impl MetricsLanes<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn max_keep_nan_does_not_hide_nan() {
+        assert!(max_keep_nan(f64::NAN, 1e-4).is_nan());
+        assert_eq!(max_keep_nan(1e-6, 1e-4), 1e-4);
+        assert_eq!(max_keep_nan(2.0, 1e-4), 2.0);
+    }
 
     #[test]
     fn trapezoid_is_exact_for_linear_error_and_windows_add_up() {
