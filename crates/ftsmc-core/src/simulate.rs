@@ -25,7 +25,7 @@ pub type BatchLanes = F64x8;
 use crate::grid::TimeGrid;
 use crate::math::{pow_kernel, sin};
 use crate::metrics::{Metrics, MetricsLanes};
-use crate::noise::{sample_index, NoiseSource};
+use crate::noise::{sample_index, NoiseLanes, NoiseSource};
 use crate::params::{AccelSource, ControllerKind, FrictionKind, Mode, Params, PhiSdot};
 use crate::plant::Plant;
 use crate::reference::{Reference, ReferenceSample, Sinusoid};
@@ -89,7 +89,7 @@ pub struct Sample {
 
 /// Receives a run's samples as they are produced.
 pub trait Recorder {
-    /// Whether [`Recorder::record`] does anything (`false` skips building the samples).
+    /// Whether [`Recorder::record`] and [`Recorder::record_noise`] do anything (`false` skips building the samples).
     const RECORDS: bool = true;
     /// One output sample.
     fn record(&mut self, sample: &Sample);
@@ -274,7 +274,8 @@ pub fn run_with<Rec: Recorder>(
 ) -> Result<(Metrics, Status), Error> {
     p.validate()?;
     let source = noise_source(p, noise)?;
-    let mut out = dispatch::<f64, Rec>(core::slice::from_ref(p), controller, vec![source], core::slice::from_mut(recorder), None);
+    let noise = NoiseLanes::new(vec![source], simd_level());
+    let mut out = dispatch::<f64, Rec>(core::slice::from_ref(p), controller, noise, core::slice::from_mut(recorder), None);
     Ok(out.pop().expect("one run in, one out"))
 }
 
@@ -341,11 +342,7 @@ pub fn run_batch_at(
     grid: Option<&TimeGrid>,
     stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> Result<Vec<(Metrics, Status)>, Error> {
-    let level = match (level, simd_level()) {
-        (_, SimdLevel::Portable) | (SimdLevel::Portable, _) => SimdLevel::Portable,
-        (SimdLevel::Avx512, SimdLevel::Avx2) => SimdLevel::Avx2,
-        (wanted, _) => wanted,
-    };
+    let level = capped(level);
     assert!(!ps.is_empty() && ps.len() <= BatchLanes::LANES && ps.len() == noise.len());
     let key = BatchKey::of(&ps[0], controller);
     assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
@@ -354,6 +351,7 @@ pub fn run_batch_at(
         p.validate()?;
         sources.push(noise_source(p, *n)?);
     }
+    let sources = NoiseLanes::new(sources, level);
     let never = std::sync::atomic::AtomicBool::new(false);
     let mut recorders = vec![StopFlag(stop.unwrap_or(&never)); ps.len()];
     #[cfg(target_arch = "x86_64")]
@@ -375,6 +373,15 @@ pub enum SimdLevel {
     Avx2,
     /// Whatever the compile target allows.
     Portable,
+}
+
+/// `level`, or the best level this CPU has (and `FTSMC_SIMD` allows) if that is lower.
+pub fn capped(level: SimdLevel) -> SimdLevel {
+    match (level, simd_level()) {
+        (_, SimdLevel::Portable) | (SimdLevel::Portable, _) => SimdLevel::Portable,
+        (SimdLevel::Avx512, SimdLevel::Avx2) => SimdLevel::Avx2,
+        (wanted, _) => wanted,
+    }
 }
 
 /// The [`SimdLevel`] batches run at: the best the CPU has, capped by the environment
@@ -406,7 +413,7 @@ pub fn simd_level() -> SimdLevel {
 unsafe fn dispatch_avx512<Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
-    sources: Vec<NoiseSource<'_>>,
+    sources: NoiseLanes<'_>,
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
@@ -422,7 +429,7 @@ unsafe fn dispatch_avx512<Rec: Recorder>(
 unsafe fn dispatch_avx2<Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
-    sources: Vec<NoiseSource<'_>>,
+    sources: NoiseLanes<'_>,
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
@@ -433,7 +440,7 @@ unsafe fn dispatch_avx2<Rec: Recorder>(
 fn dispatch<T: Real, Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
-    sources: Vec<NoiseSource<'_>>,
+    sources: NoiseLanes<'_>,
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
@@ -486,7 +493,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     law: C,
     friction: F,
     reference: R,
-    mut sources: Vec<NoiseSource<'_>>,
+    mut sources: NoiseLanes<'_>,
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
@@ -494,7 +501,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let p0 = &ps[0];
     let h = p0.h;
     let n_steps = p0.n_steps();
-    let noisy: Vec<bool> = sources.iter().map(|s| !matches!(s, NoiseSource::Off)).collect();
+    let noisy: Vec<bool> = (0..runs).map(|i| !sources.is_off(i)).collect();
     let any_noise = noisy.iter().any(|x| *x);
     let sampled = p0.mode == Mode::Sampled;
     let steps_per_control = p0.steps_per_control();
@@ -525,9 +532,9 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
         if any_noise {
             let k = sample_index(t, p0.noise_period);
             while next_noise <= k {
-                for i in 0..runs {
-                    drawn[i] = sources[i].next_sample(next_noise);
-                    if noisy[i] {
+                sources.next_samples(next_noise, &mut drawn);
+                if Rec::RECORDS {
+                    for i in (0..runs).filter(|&i| noisy[i]) {
                         recorders[i].record_noise(next_noise, drawn[i]);
                     }
                 }

@@ -1,0 +1,282 @@
+//! Measurement noise (MODEL.md "Measurement"): `n = a·√v·N(0,1)`, drawn once
+//! per `noise_period` and held, independently for position and velocity.
+//!
+//! The seeded stream is counter-based: sample k of channel c of run i under
+//! seed S is a pure function of (S, i, c, k). Each (S, i) keys a ChaCha8
+//! generator, each channel is one of its streams, so runs and channels never
+//! share random numbers and any run can be recomputed alone.
+
+pub mod chacha8;
+pub mod ziggurat;
+
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+
+use crate::simulate::SimdLevel;
+use chacha8::ChaCha8Streams;
+
+/// Channel of the noise stream on the position measurement.
+pub const CHANNEL_POSITION: u64 = 0;
+/// Channel of the noise stream on the velocity measurement.
+pub const CHANNEL_VELOCITY: u64 = 1;
+
+/// Index of the noise sample held at time `t`: `⌊t/period + 10⁻⁹⌋`
+/// (the 10⁻⁹ absorbs round-off of `n·h` at sample boundaries).
+#[inline]
+pub fn sample_index(t: f64, period: f64) -> usize {
+    (t / period + 1e-9).floor().max(0.0) as usize
+}
+
+/// The ChaCha8 generator keyed by `(seed, index, tag)`, on stream `channel`.
+///
+/// Distinct keys give independent streams (ChaCha is a pseudo-random function of its key),
+/// so no two (seed, index, tag, channel) share numbers, whatever order they are used in.
+pub fn keyed_rng(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::from_seed(key(seed, index, tag));
+    rng.set_stream(channel);
+    rng
+}
+
+/// The ChaCha8 key of `(seed, index, tag)`: their little-endian bytes, then zeros.
+fn key(seed: u64, index: u64, tag: [u8; 8]) -> [u8; 32] {
+    let mut key = [0u8; 32];
+    key[..8].copy_from_slice(&seed.to_le_bytes());
+    key[8..16].copy_from_slice(&index.to_le_bytes());
+    key[16..24].copy_from_slice(&tag);
+    key
+}
+
+/// The domain tag of the measurement noise's keys.
+const TAG_NOISE: [u8; 8] = *b"ftsmc-n1";
+
+/// One independent stream of standard normal numbers, keyed by (seed, run, channel).
+#[derive(Debug, Clone)]
+pub struct NormalStream {
+    rng: ChaCha8Rng,
+}
+
+impl NormalStream {
+    /// The stream of channel `channel` of run `run` under `seed`.
+    pub fn new(seed: u64, run: u64, channel: u64) -> Self {
+        NormalStream { rng: keyed_rng(seed, run, TAG_NOISE, channel) }
+    }
+
+    /// A stream keyed like [`NormalStream::new`] but under another domain `tag`.
+    pub fn with_tag(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> Self {
+        NormalStream { rng: keyed_rng(seed, index, tag, channel) }
+    }
+
+    /// The next uniform number in [0, 1) (53 random bits).
+    pub fn next_uniform(&mut self) -> f64 {
+        ziggurat::uniform(self.rng.next_u64())
+    }
+
+    /// The next raw 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.rng.next_u64()
+    }
+
+    /// The next N(0,1) number (see [`ziggurat::standard_normal`]).
+    pub fn next_normal(&mut self) -> f64 {
+        ziggurat::standard_normal(&mut || self.rng.next_u64())
+    }
+}
+
+/// Where a run's measurement noise comes from.
+#[derive(Debug, Clone, Copy)]
+pub enum NoiseSource<'a> {
+    /// No noise: `n ≡ 0`.
+    Off,
+    /// The seeded stream of run `run` under `seed` ([`NormalStream::new`], channels
+    /// [`CHANNEL_POSITION`] and [`CHANNEL_VELOCITY`]), scaled by `a·√v`.
+    Seeded {
+        /// `a·√v`.
+        scale: f64,
+        /// The sweep's or the caller's seed.
+        seed: u64,
+        /// The run's index under that seed.
+        run: u64,
+    },
+    /// Given samples `(n1, n2)` in m and m/s, used as they are.
+    Given(&'a [[f64; 2]]),
+}
+
+impl<'a> NoiseSource<'a> {
+    /// The seeded source of run `run` under `seed` with amplitude `a` and variance `v` (off when `a·√v = 0`).
+    pub fn seeded(seed: u64, run: u64, amp: f64, var: f64) -> Self {
+        let scale = amp * var.sqrt();
+        if scale == 0.0 {
+            NoiseSource::Off
+        } else {
+            NoiseSource::Seeded { scale, seed, run }
+        }
+    }
+}
+
+/// The measurement noise of a batch of up to eight runs, drawn sample by sample.
+///
+/// The seeded lanes draw from one [`ChaCha8Streams`] (lane `i`'s position and velocity
+/// channels are its streams `2i` and `2i + 1`), so each run gets the very numbers its
+/// [`NormalStream`]s would give it alone, at a fraction of the cost.
+#[derive(Debug)]
+pub struct NoiseLanes<'a> {
+    sources: Vec<NoiseSource<'a>>,
+    streams: Option<ChaCha8Streams>,
+    /// `a·√v` of each stream (0 where the lane is not seeded).
+    scale: [f64; chacha8::STREAMS],
+    /// Draw every stream at once (AVX-512, more than one lane) rather than lane by lane.
+    all_at_once: bool,
+}
+
+impl<'a> NoiseLanes<'a> {
+    /// The lanes of `sources` (at most eight), their streams computed at `level`.
+    pub fn new(sources: Vec<NoiseSource<'a>>, level: SimdLevel) -> Self {
+        assert!(2 * sources.len() <= chacha8::STREAMS, "at most {} lanes", chacha8::STREAMS / 2);
+        let mut streams = None;
+        let mut scale = [0.0; chacha8::STREAMS];
+        for (i, source) in sources.iter().enumerate() {
+            if let NoiseSource::Seeded { seed, run, scale: a } = *source {
+                let streams = streams.get_or_insert_with(|| ChaCha8Streams::new(level));
+                streams.set(2 * i, key(seed, run, TAG_NOISE), CHANNEL_POSITION);
+                streams.set(2 * i + 1, key(seed, run, TAG_NOISE), CHANNEL_VELOCITY);
+                scale[2 * i] = a;
+                scale[2 * i + 1] = a;
+            }
+        }
+        let all_at_once = streams.as_ref().is_some_and(|s: &ChaCha8Streams| s.level() == SimdLevel::Avx512) && sources.len() > 1;
+        NoiseLanes { sources, streams, scale, all_at_once }
+    }
+
+    /// Whether lane `i` has no noise.
+    pub fn is_off(&self, i: usize) -> bool {
+        matches!(self.sources[i], NoiseSource::Off)
+    }
+
+    /// Sample `k` of every lane, `(n1, n2)`, into `out` (one row per lane). Each lane's
+    /// samples are drawn in order, index `k` at the k-th call.
+    #[inline(always)]
+    pub fn next_samples(&mut self, k: usize, out: &mut [[f64; 2]]) {
+        let Some(streams) = self.streams.as_mut() else {
+            for (sample, source) in out.iter_mut().zip(&self.sources) {
+                *sample = if let NoiseSource::Given(samples) = source { samples[k] } else { [0.0, 0.0] };
+            }
+            return;
+        };
+        let normals = if self.all_at_once {
+            // SAFETY: `all_at_once` only at the AVX-512 level, capped to what the CPU has.
+            #[cfg(target_arch = "x86_64")]
+            unsafe {
+                draw_all_avx512(streams)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            unreachable!("AVX-512 is x86-64")
+        } else {
+            let mut normals = [0.0; chacha8::STREAMS];
+            for (i, source) in self.sources.iter().enumerate() {
+                if let NoiseSource::Seeded { .. } = source {
+                    for s in [2 * i, 2 * i + 1] {
+                        normals[s] = ziggurat::standard_normal(&mut || streams.next_u64(s));
+                    }
+                }
+            }
+            normals
+        };
+        for (i, sample) in out.iter_mut().enumerate() {
+            *sample = [self.scale[2 * i] * normals[2 * i], self.scale[2 * i + 1] * normals[2 * i + 1]];
+        }
+        for (i, source) in self.sources.iter().enumerate() {
+            match source {
+                NoiseSource::Seeded { .. } => {}
+                NoiseSource::Off => out[i] = [0.0, 0.0],
+                NoiseSource::Given(samples) => out[i] = samples[k],
+            }
+        }
+    }
+}
+
+/// The next standard normal number of every stream, first words and their test in AVX-512 registers.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq")]
+unsafe fn draw_all_avx512(streams: &mut ChaCha8Streams) -> [f64; chacha8::STREAMS] {
+    // SAFETY: the caller's level says the CPU has AVX-512 F and DQ.
+    unsafe {
+        let first = streams.next_u64_each_avx512();
+        ziggurat::standard_normals_avx512(first, &mut |s| streams.next_u64(s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn streams_are_reproducible_and_distinct() {
+        let draw = |s, r, c| {
+            let mut n = NormalStream::new(s, r, c);
+            (0..4).map(|_| n.next_normal()).collect::<Vec<_>>()
+        };
+        assert_eq!(draw(7, 3, 0), draw(7, 3, 0));
+        assert_ne!(draw(7, 3, 0), draw(7, 3, 1));
+        assert_ne!(draw(7, 3, 0), draw(7, 4, 0));
+        assert_ne!(draw(7, 3, 0), draw(8, 3, 0));
+    }
+
+    #[test]
+    fn normal_moments() {
+        // 200k draws: the standard error of the mean is 1/√n ≈ 0.0022, of the variance √(2/n) ≈ 0.0032.
+        let mut n = NormalStream::new(1, 0, 0);
+        let xs: Vec<f64> = (0..200_000).map(|_| n.next_normal()).collect();
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
+        assert!(mean.abs() < 5.0 * 0.0023, "mean {mean}");
+        assert!((var - 1.0).abs() < 5.0 * 0.0032, "var {var}");
+        // The tails: P(|Z| > 2) = 0.0455, P(|Z| > 3) = 0.0027; binomial standard errors at n = 200k.
+        let share = |c: f64| xs.iter().filter(|x| x.abs() > c).count() as f64 / xs.len() as f64;
+        assert!((share(2.0) - 0.04550).abs() < 5.0 * (0.0455f64 * 0.9545 / 2e5).sqrt(), "{}", share(2.0));
+        assert!((share(3.0) - 0.00270).abs() < 5.0 * (0.0027f64 * 0.9973 / 2e5).sqrt(), "{}", share(3.0));
+        assert!((share(3.5) - 0.000465).abs() < 5.0 * (0.000465f64 / 2e5).sqrt(), "{}", share(3.5));
+        // Symmetry.
+        let positive = xs.iter().filter(|x| **x > 0.0).count() as f64 / xs.len() as f64;
+        assert!((positive - 0.5).abs() < 5.0 * (0.25f64 / 2e5).sqrt());
+    }
+
+    /// A batch's lanes, seeded, off and given side by side, draw what each run's own
+    /// streams draw, at every SIMD level.
+    #[test]
+    fn batch_lanes_draw_each_runs_own_numbers() {
+        let given: Vec<[f64; 2]> = (0..3000).map(|k| [k as f64, -(k as f64)]).collect();
+        for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
+            let sources: Vec<NoiseSource> = (0..8u64)
+                .map(|i| match i {
+                    3 => NoiseSource::Off,
+                    5 => NoiseSource::Given(&given),
+                    _ => NoiseSource::seeded(11, 100 + i, 0.001 * (i + 1) as f64, 0.2),
+                })
+                .collect();
+            let mut lanes = NoiseLanes::new(sources.clone(), crate::simulate::capped(level));
+            let mut alone: Vec<Option<[NormalStream; 2]>> = (0..8u64)
+                .map(|i| matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c))))
+                .collect();
+            let mut drawn = [[0.0; 2]; 8];
+            for k in 0..3000 {
+                lanes.next_samples(k, &mut drawn);
+                for i in 0..8 {
+                    let want = match (&sources[i], &mut alone[i]) {
+                        (NoiseSource::Seeded { scale, .. }, Some([p, v])) => [scale * p.next_normal(), scale * v.next_normal()],
+                        (NoiseSource::Given(g), _) => g[k],
+                        _ => [0.0, 0.0],
+                    };
+                    assert_eq!(drawn[i], want, "level {level:?} lane {i} sample {k}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn sample_index_is_robust_at_boundaries() {
+        for n in 0..5000usize {
+            assert_eq!(sample_index(n as f64 * 0.01, 0.01), n);
+            assert_eq!(sample_index(n as f64 * 0.01 + 0.0075, 0.01), n);
+        }
+    }
+}
