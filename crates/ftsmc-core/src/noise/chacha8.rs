@@ -1,64 +1,64 @@
-//! ChaCha8 keystreams of up to [`STREAMS`] keys computed side by side: word for word
-//! what `rand_chacha::ChaCha8Rng` draws for the same key and stream (Bernstein's
-//! ChaCha with 8 rounds, 64-bit block counter in words 12–13, 64-bit stream in 14–15).
+//! Sixteen ChaCha8 keystreams computed side by side in AVX-512 registers: word for word
+//! what `rand_chacha::ChaCha8Rng` draws for the same key and stream (Bernstein's ChaCha
+//! with 8 rounds, RFC 8439's quarter round, 64-bit block counter in words 12–13, 64-bit
+//! stream in words 14–15).
 //!
-//! A batch of runs draws its measurement noise from one of these: each refill computes
-//! one block for every stream at once, one SIMD register per state word, where
-//! `ChaCha8Rng` computes blocks stream after stream. Each stream keeps its own ring of
-//! drawn words and its own block counter, so a stream's sequence does not depend on how
-//! fast the others are read.
+//! A batch of eight runs draws its measurement noise (two channels each) from one of
+//! these: each refill computes one block of every stream at once, one register per state
+//! word, where `ChaCha8Rng` computes blocks stream after stream. Each stream keeps its own
+//! ring of drawn words and its own block counter, so a stream's sequence does not depend
+//! on how fast the others are read. Without AVX-512 the batch draws from one
+//! `ChaCha8Rng` per stream instead ([`super::NoiseLanes`]); the numbers are the same.
 
-use crate::simulate::SimdLevel;
+use core::arch::x86_64::*;
+
+use super::ziggurat;
 
 /// How many streams one [`ChaCha8Streams`] computes side by side.
 pub const STREAMS: usize = 16;
 /// 64-bit words one block gives.
 const BLOCK_U64: usize = 8;
-/// 64-bit words buffered per stream (a power of two, several blocks).
+/// 64-bit words buffered per stream: a power of two, several blocks (streams drift
+/// apart by the ziggurat's rare extra words, and one refill serves them all).
 const RING: usize = 1 << RING_BITS;
 const RING_BITS: u32 = 7;
 
 /// "expand 32-byte k", the ChaCha constants.
 const SIGMA: [u32; 4] = [0x6170_7865, 0x3320_646e, 0x7962_2d32, 0x6b20_6574];
 
-type Words = [u32; STREAMS];
-
-/// Up to [`STREAMS`] ChaCha8 keystreams read as 64-bit words, each independently.
+/// Sixteen ChaCha8 keystreams read as 64-bit words, each independently.
+///
+/// Exists only where the CPU has AVX-512 F ([`ChaCha8Streams::new`]), which is what makes
+/// its methods safe to call.
 pub struct ChaCha8Streams {
     /// The block input of every stream, word-major: `input[w][s]` is word `w` of stream `s`.
-    input: [Words; 16],
+    input: [[u32; STREAMS]; 16],
     /// Drawn words not yet read, per stream (`ring[s][k % RING]`).
     ring: Box<[[u64; RING]; STREAMS]>,
     /// Words read so far, per stream.
     read: [u64; STREAMS],
-    /// Words drawn into the ring so far, per stream.
+    /// Words drawn into the ring so far, per stream (a multiple of [`BLOCK_U64`]).
     written: [u64; STREAMS],
-    /// The instructions the blocks are computed with.
-    level: SimdLevel,
 }
 
 impl std::fmt::Debug for ChaCha8Streams {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ChaCha8Streams").field("read", &self.read).field("written", &self.written).field("level", &self.level).finish_non_exhaustive()
+        f.debug_struct("ChaCha8Streams").field("read", &self.read).field("written", &self.written).finish_non_exhaustive()
     }
 }
 
 impl ChaCha8Streams {
-    /// [`STREAMS`] streams under the all-zero key, to be keyed by [`ChaCha8Streams::set`],
-    /// computed with the instructions of `level` (capped to what the CPU has; the words
-    /// are the same at every level).
-    pub fn new(level: SimdLevel) -> Self {
+    /// Sixteen streams under the all-zero key, to be keyed by [`ChaCha8Streams::set`];
+    /// `None` unless the batch level ([`crate::simulate::simd_level`]) is AVX-512.
+    pub fn new() -> Option<Self> {
+        if crate::simulate::simd_level() != crate::simulate::SimdLevel::Avx512 {
+            return None;
+        }
         let mut input = [[0u32; STREAMS]; 16];
         for (w, c) in SIGMA.iter().enumerate() {
             input[w] = [*c; STREAMS];
         }
-        let level = crate::simulate::capped(level);
-        ChaCha8Streams { input, ring: Box::new([[0; RING]; STREAMS]), read: [0; STREAMS], written: [0; STREAMS], level }
-    }
-
-    /// The instructions the streams are computed with.
-    pub fn level(&self) -> SimdLevel {
-        self.level
+        Some(ChaCha8Streams { input, ring: Box::new([[0; RING]; STREAMS]), read: [0; STREAMS], written: [0; STREAMS] })
     }
 
     /// Make stream `s` the keystream of `key` on stream `stream`, from its start
@@ -79,29 +79,31 @@ impl ChaCha8Streams {
     #[inline(always)]
     pub fn next_u64(&mut self, s: usize) -> u64 {
         if self.read[s] == self.written[s] {
-            self.refill();
+            // SAFETY: `new` checked the CPU has AVX-512 F.
+            unsafe { self.refill() };
         }
         let word = self.ring[s][self.read[s] as usize % RING];
         self.read[s] += 1;
         word
     }
 
-    /// The next 64-bit word of every stream, `[next_u64(0), …, next_u64(STREAMS − 1)]`,
-    /// streams 0–7 in the first register and 8–15 in the second, read with two gathers.
-    ///
-    /// # Safety
-    /// The CPU must have AVX-512 F (the streams' level is [`SimdLevel::Avx512`]).
-    #[cfg(target_arch = "x86_64")]
+    /// The next 64-bit word of every stream, `[next_u64(0), …, next_u64(15)]`, streams
+    /// 0–7 in the first register and 8–15 in the second, read with two gathers.
+    #[inline(always)]
+    pub fn next_u64_each(&mut self) -> [__m512i; 2] {
+        // SAFETY: `new` checked the CPU has AVX-512 F.
+        unsafe { self.next_u64_each_avx512() }
+    }
+
     #[target_feature(enable = "avx512f")]
     #[inline]
-    pub unsafe fn next_u64_each_avx512(&mut self) -> [core::arch::x86_64::__m512i; 2] {
-        use core::arch::x86_64::*;
+    unsafe fn next_u64_each_avx512(&mut self) -> [__m512i; 2] {
         // SAFETY (all): 8-lane loads and stores of 16-element arrays; every gather reads
         // `ring[s][read[s] % RING]`, in bounds.
         let (read0, read1) = unsafe { (_mm512_loadu_si512(self.read.as_ptr().cast()), _mm512_loadu_si512(self.read[8..].as_ptr().cast())) };
         let (written0, written1) = unsafe { (_mm512_loadu_si512(self.written.as_ptr().cast()), _mm512_loadu_si512(self.written[8..].as_ptr().cast())) };
         if _mm512_cmpeq_epi64_mask(read0, written0) | _mm512_cmpeq_epi64_mask(read1, written1) != 0 {
-            unsafe { self.refill_avx512() }; // a stream that is empty has room, so one refill serves them all
+            unsafe { self.refill() }; // a stream that is empty has room, so one refill serves them all
         }
         let ring = self.ring.as_ptr().cast::<i64>();
         let wrap = _mm512_set1_epi64(RING as i64 - 1);
@@ -121,50 +123,60 @@ impl ChaCha8Streams {
         words
     }
 
-    /// One block for every stream; each stream with room for it keeps it and moves its
-    /// counter on, the others drop it and compute it again at a later refill.
-    #[inline(never)]
-    #[doc(hidden)]
-    pub fn refill(&mut self) {
-        let out = match self.level {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY (both): the level was capped to what the CPU has.
-            SimdLevel::Avx512 => return unsafe { self.refill_avx512() },
-            #[cfg(target_arch = "x86_64")]
-            SimdLevel::Avx2 => unsafe { blocks_avx2(&self.input) },
-            _ => blocks_portable(&self.input),
-        };
-        for s in 0..STREAMS {
-            if self.written[s] - self.read[s] > (RING - BLOCK_U64) as u64 {
-                continue;
-            }
-            let at = self.written[s] as usize % RING; // a multiple of BLOCK_U64, so the block does not wrap
-            for j in 0..BLOCK_U64 {
-                self.ring[s][at + j] = u64::from(out[2 * j][s]) | u64::from(out[2 * j + 1][s]) << 32;
-            }
-            self.written[s] += BLOCK_U64 as u64;
-            let counter = (u64::from(self.input[13][s]) << 32 | u64::from(self.input[12][s])).wrapping_add(1);
-            self.input[12][s] = counter as u32;
-            self.input[13][s] = (counter >> 32) as u32;
-        }
+    /// The next N(0,1) number of every stream, `ziggurat::standard_normal` on each: the
+    /// first words' test vectorised (all sixteen pass it 85 % of the time) with the same
+    /// IEEE operations in the same order, the rare rest word by word; so the same numbers.
+    #[inline(always)]
+    pub fn next_normals(&mut self) -> [f64; STREAMS] {
+        // SAFETY: `new` checked the CPU has AVX-512 F and DQ (the batch level).
+        unsafe { self.next_normals_avx512() }
     }
 
-    /// [`ChaCha8Streams::refill`] in AVX-512 registers: the blocks, then each word pair
-    /// interleaved into 64-bit words and scattered into the rings that have room.
-    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq")]
+    #[inline]
+    unsafe fn next_normals_avx512(&mut self) -> [f64; STREAMS] {
+        let z = ziggurat::table();
+        // SAFETY: AVX-512 F, as this function's.
+        let first = unsafe { self.next_u64_each_avx512() };
+        let mut normals = [0.0; STREAMS];
+        for (half, bits) in first.into_iter().enumerate() {
+            let layer = _mm512_and_si512(bits, _mm512_set1_epi64(0x7f));
+            // uniform(bits) = (bits >> 11) as f64 · 2⁻⁵³, then u = 2·uniform − 1, as in `standard_normal`.
+            let uniform = _mm512_mul_pd(_mm512_cvtepu64_pd(_mm512_srli_epi64::<11>(bits)), _mm512_set1_pd(1.0 / (1u64 << 53) as f64));
+            let u = _mm512_sub_pd(_mm512_mul_pd(_mm512_set1_pd(2.0), uniform), _mm512_set1_pd(1.0));
+            // SAFETY (all): gathers at layers < 128 of 128- and 129-entry tables; 8-lane stores into 8-element arrays.
+            let ratio = unsafe { _mm512_i64gather_pd::<8>(layer, z.ratio.as_ptr()) };
+            let x = unsafe { _mm512_i64gather_pd::<8>(layer, z.x.as_ptr()) };
+            let accepted = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u), ratio);
+            unsafe { _mm512_storeu_pd(normals[8 * half..].as_mut_ptr(), _mm512_mul_pd(u, x)) };
+            if accepted != 0xff {
+                let (mut layers, mut us) = ([0u64; 8], [0.0; 8]);
+                unsafe {
+                    _mm512_storeu_si512(layers.as_mut_ptr().cast(), layer);
+                    _mm512_storeu_pd(us.as_mut_ptr(), u);
+                }
+                for j in (0..8).filter(|j| accepted >> j & 1 == 0) {
+                    let s = 8 * half + j;
+                    normals[s] = ziggurat::rejected(&mut || self.next_u64(s), layers[j] as usize, us[j]);
+                }
+            }
+        }
+        normals
+    }
+
+    /// One block of every stream; each stream with room for it keeps it and moves its
+    /// counter on, the others drop it and compute it again at a later refill. The word
+    /// pairs are interleaved into 64-bit words in registers and scattered into the rings.
     #[target_feature(enable = "avx512f")]
     #[inline(never)]
-    unsafe fn refill_avx512(&mut self) {
-        use core::arch::x86_64::*;
+    unsafe fn refill(&mut self) {
         let mut v = [_mm512_setzero_si512(); 16];
         for w in 0..16 {
             // SAFETY: `input[w]` is 16 u32.
             v[w] = unsafe { _mm512_loadu_si512(self.input[w].as_ptr().cast()) };
         }
-        let counter_lo = v[12];
-        let counter_hi = v[13];
-        // SAFETY: AVX-512 F is enabled here.
-        let out = unsafe { chacha8_block(v) };
+        let (counter_lo, counter_hi) = (v[12], v[13]);
+        let out = chacha8_block(v);
         // `unpacklo/hi_epi32(out[2j], out[2j+1])` hold the 64-bit words of these streams:
         let order_lo = _mm512_setr_epi64(0, 1, 4, 5, 8, 9, 12, 13);
         let order_hi = _mm512_setr_epi64(2, 3, 6, 7, 10, 11, 14, 15);
@@ -209,85 +221,22 @@ impl ChaCha8Streams {
     }
 }
 
-/// The 32-bit lane operations of the ChaCha rounds, on one stream (`u32`) or on one
-/// register holding several streams' same word.
-trait Lanes32: Copy {
-    /// Lane-wise wrapping addition.
-    unsafe fn add(self, other: Self) -> Self;
-    /// Lane-wise `(self ^ other).rotate_left(R)`, `R` in {16, 12, 8, 7}.
-    unsafe fn xor_rotate<const R: u32>(self, other: Self) -> Self;
-}
-
-impl Lanes32 for u32 {
-    #[inline(always)]
-    unsafe fn add(self, other: Self) -> Self {
-        self.wrapping_add(other)
-    }
-    #[inline(always)]
-    unsafe fn xor_rotate<const R: u32>(self, other: Self) -> Self {
-        (self ^ other).rotate_left(R)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Lanes32 for core::arch::x86_64::__m512i {
-    #[inline(always)]
-    unsafe fn add(self, other: Self) -> Self {
-        unsafe { core::arch::x86_64::_mm512_add_epi32(self, other) }
-    }
-    #[inline(always)]
-    unsafe fn xor_rotate<const R: u32>(self, other: Self) -> Self {
-        use core::arch::x86_64::*;
-        unsafe {
-            let x = _mm512_xor_si512(self, other);
-            match R {
-                16 => _mm512_rol_epi32::<16>(x),
-                12 => _mm512_rol_epi32::<12>(x),
-                8 => _mm512_rol_epi32::<8>(x),
-                _ => _mm512_rol_epi32::<7>(x),
-            }
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Lanes32 for core::arch::x86_64::__m256i {
-    #[inline(always)]
-    unsafe fn add(self, other: Self) -> Self {
-        unsafe { core::arch::x86_64::_mm256_add_epi32(self, other) }
-    }
-    #[inline(always)]
-    unsafe fn xor_rotate<const R: u32>(self, other: Self) -> Self {
-        use core::arch::x86_64::*;
-        unsafe {
-            let x = _mm256_xor_si256(self, other);
-            match R {
-                16 => _mm256_or_si256(_mm256_slli_epi32::<16>(x), _mm256_srli_epi32::<16>(x)),
-                12 => _mm256_or_si256(_mm256_slli_epi32::<12>(x), _mm256_srli_epi32::<20>(x)),
-                8 => _mm256_or_si256(_mm256_slli_epi32::<8>(x), _mm256_srli_epi32::<24>(x)),
-                _ => _mm256_or_si256(_mm256_slli_epi32::<7>(x), _mm256_srli_epi32::<25>(x)),
-            }
-        }
-    }
-}
-
-/// ChaCha8's 4 double rounds on a state whose words each hold one lane per stream,
-/// then the input added back (RFC 8439 §2.3, with 8 rounds).
-#[inline(always)]
-unsafe fn chacha8_block<V: Lanes32>(input: [V; 16]) -> [V; 16] {
+/// ChaCha8's 4 double rounds on sixteen streams' states, one register per word, then
+/// the input added back (RFC 8439 §2.3, with 8 rounds).
+#[target_feature(enable = "avx512f")]
+#[inline]
+fn chacha8_block(input: [__m512i; 16]) -> [__m512i; 16] {
     let [mut x0, mut x1, mut x2, mut x3, mut x4, mut x5, mut x6, mut x7, mut x8, mut x9, mut x10, mut x11, mut x12, mut x13, mut x14, mut x15] = input;
     macro_rules! quarter_round {
         ($a:ident, $b:ident, $c:ident, $d:ident) => {
-            unsafe {
-                $a = $a.add($b);
-                $d = $d.xor_rotate::<16>($a);
-                $c = $c.add($d);
-                $b = $b.xor_rotate::<12>($c);
-                $a = $a.add($b);
-                $d = $d.xor_rotate::<8>($a);
-                $c = $c.add($d);
-                $b = $b.xor_rotate::<7>($c);
-            }
+            $a = _mm512_add_epi32($a, $b);
+            $d = _mm512_rol_epi32::<16>(_mm512_xor_si512($d, $a));
+            $c = _mm512_add_epi32($c, $d);
+            $b = _mm512_rol_epi32::<12>(_mm512_xor_si512($b, $c));
+            $a = _mm512_add_epi32($a, $b);
+            $d = _mm512_rol_epi32::<8>(_mm512_xor_si512($d, $a));
+            $c = _mm512_add_epi32($c, $d);
+            $b = _mm512_rol_epi32::<7>(_mm512_xor_si512($b, $c));
         };
     }
     for _ in 0..4 {
@@ -301,39 +250,9 @@ unsafe fn chacha8_block<V: Lanes32>(input: [V; 16]) -> [V; 16] {
         quarter_round!(x3, x4, x9, x14);
     }
     let x = [x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15];
-    // SAFETY: the lane operations need only the features of the caller's context.
-    core::array::from_fn(|w| unsafe { x[w].add(input[w]) })
-}
-
-/// Every stream's block, one stream after another.
-fn blocks_portable(input: &[Words; 16]) -> [Words; 16] {
-    let mut out = [[0u32; STREAMS]; 16];
-    for s in 0..STREAMS {
-        // SAFETY: the `u32` lane operations are plain integer arithmetic.
-        let block = unsafe { chacha8_block(core::array::from_fn(|w| input[w][s])) };
-        for w in 0..16 {
-            out[w][s] = block[w];
-        }
-    }
-    out
-}
-
-/// Every stream's block, eight streams at a time, one AVX2 register per word.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn blocks_avx2(input: &[Words; 16]) -> [Words; 16] {
-    use core::arch::x86_64::*;
-    let mut out = [[0u32; STREAMS]; 16];
-    for half in 0..STREAMS / 8 {
-        let mut v = [_mm256_setzero_si256(); 16];
-        for w in 0..16 {
-            // SAFETY: `input[w][8 * half..]` holds 8 u32.
-            v[w] = unsafe { _mm256_loadu_si256(input[w][8 * half..].as_ptr().cast()) };
-        }
-        let v = unsafe { chacha8_block(v) };
-        for w in 0..16 {
-            unsafe { _mm256_storeu_si256(out[w][8 * half..].as_mut_ptr().cast(), v[w]) };
-        }
+    let mut out = x;
+    for w in 0..16 {
+        out[w] = _mm512_add_epi32(x[w], input[w]);
     }
     out
 }
@@ -348,51 +267,52 @@ mod tests {
         core::array::from_fn(|b| (k.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (b % 8 * 8)) as u8 ^ b as u8)
     }
 
-    /// Every level, every stream, read at uneven rates (so rings fill, drop blocks and
-    /// wrap): word for word `ChaCha8Rng`.
+    /// Every stream, read one word at a time at uneven rates (so rings fill, drop blocks
+    /// and wrap) and all at once: word for word `ChaCha8Rng`.
     #[test]
     fn streams_match_rand_chacha_whatever_the_reading_order() {
-        for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
-            let level = crate::simulate::capped(level);
-            let mut streams = ChaCha8Streams::new(level);
-            let mut reference: Vec<ChaCha8Rng> = Vec::new();
-            for s in 0..STREAMS {
-                let stream = if s % 3 == 0 { u64::MAX - s as u64 } else { s as u64 };
-                streams.set(s, key(s as u64), stream);
-                let mut rng = ChaCha8Rng::from_seed(key(s as u64));
-                rng.set_stream(stream);
-                reference.push(rng);
-            }
-            for round in 0..3000usize {
-                #[cfg(target_arch = "x86_64")]
-                if level == SimdLevel::Avx512 && round % 3 == 0 {
-                    // Every stream's next word at once.
-                    let mut words = [0u64; STREAMS];
-                    // SAFETY: the level is AVX-512, capped to what the CPU has.
-                    unsafe {
-                        let [lo, hi] = streams.next_u64_each_avx512();
-                        core::arch::x86_64::_mm512_storeu_si512(words.as_mut_ptr().cast(), lo);
-                        core::arch::x86_64::_mm512_storeu_si512(words[8..].as_mut_ptr().cast(), hi);
-                    }
-                    for s in 0..STREAMS {
-                        assert_eq!(words[s], reference[s].next_u64(), "level {level:?} stream {s} round {round}, all at once");
-                    }
+        let Some(mut streams) = ChaCha8Streams::new() else {
+            eprintln!("no AVX-512 here (or FTSMC_SIMD caps it): nothing to test");
+            return;
+        };
+        let mut reference: Vec<ChaCha8Rng> = Vec::new();
+        for s in 0..STREAMS {
+            let stream = if s % 3 == 0 { u64::MAX - s as u64 } else { s as u64 };
+            streams.set(s, key(s as u64), stream);
+            let mut rng = ChaCha8Rng::from_seed(key(s as u64));
+            rng.set_stream(stream);
+            reference.push(rng);
+        }
+        let mut dropped = 0;
+        for round in 0..3000usize {
+            if round % 3 == 0 {
+                let mut words = [0u64; STREAMS];
+                let [lo, hi] = streams.next_u64_each();
+                // SAFETY: 8-lane stores into a 16-element array, on a CPU with AVX-512 (`new`).
+                unsafe {
+                    _mm512_storeu_si512(words.as_mut_ptr().cast(), lo);
+                    _mm512_storeu_si512(words[8..].as_mut_ptr().cast(), hi);
                 }
                 for s in 0..STREAMS {
-                    // Stream s reads 1 + (a pseudo-random 0..=s/4) words this round.
-                    let n = 1 + (round.wrapping_mul(2_654_435_761) >> (s % 7)) % (s / 4 + 1);
-                    for _ in 0..n {
-                        assert_eq!(streams.next_u64(s), reference[s].next_u64(), "level {level:?} stream {s} round {round}");
-                    }
+                    assert_eq!(words[s], reference[s].next_u64(), "stream {s} round {round}, all at once");
                 }
             }
+            for s in 0..STREAMS {
+                // Stream s reads 1 + (a pseudo-random 0..=s/4) words this round.
+                let n = 1 + (round.wrapping_mul(2_654_435_761) >> (s % 7)) % (s / 4 + 1);
+                for _ in 0..n {
+                    assert_eq!(streams.next_u64(s), reference[s].next_u64(), "stream {s} round {round}");
+                }
+            }
+            dropped += usize::from(streams.written[0] - streams.read[0] > (RING - BLOCK_U64) as u64);
         }
+        assert!(dropped > 0, "the slowest stream's ring filled up at some point");
     }
 
     /// The block counter carries from word 12 into word 13.
     #[test]
     fn block_counter_carries_into_the_high_word() {
-        let mut streams = ChaCha8Streams::new(crate::simulate::simd_level());
+        let Some(mut streams) = ChaCha8Streams::new() else { return };
         streams.set(0, key(1), 5);
         streams.input[12][0] = u32::MAX;
         let mut rng = ChaCha8Rng::from_seed(key(1));

@@ -6,6 +6,7 @@
 //! generator, each channel is one of its streams, so runs and channels never
 //! share random numbers and any run can be recomputed alone.
 
+#[cfg(target_arch = "x86_64")]
 pub mod chacha8;
 pub mod ziggurat;
 
@@ -13,7 +14,6 @@ use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 
 use crate::simulate::SimdLevel;
-use chacha8::ChaCha8Streams;
 
 /// Channel of the noise stream on the position measurement.
 pub const CHANNEL_POSITION: u64 = 0;
@@ -115,36 +115,70 @@ impl<'a> NoiseSource<'a> {
 
 /// The measurement noise of a batch of up to eight runs, drawn sample by sample.
 ///
-/// The seeded lanes draw from one [`ChaCha8Streams`] (lane `i`'s position and velocity
-/// channels are its streams `2i` and `2i + 1`), so each run gets the very numbers its
-/// [`NormalStream`]s would give it alone, at a fraction of the cost.
+/// On AVX-512, a batch of more than one run draws from one [`chacha8::ChaCha8Streams`]
+/// (lane `i`'s position and velocity channels are its streams `2i` and `2i + 1`), every
+/// stream's next normal number at once. Elsewhere each seeded lane has its own two
+/// [`NormalStream`]s. Either way each run gets the very numbers it gets alone.
 #[derive(Debug)]
 pub struct NoiseLanes<'a> {
     sources: Vec<NoiseSource<'a>>,
-    streams: Option<ChaCha8Streams>,
-    /// `a·√v` of each stream (0 where the lane is not seeded).
-    scale: [f64; chacha8::STREAMS],
-    /// Draw every stream at once (AVX-512, more than one lane) rather than lane by lane.
-    all_at_once: bool,
+    draw: Draw,
+    /// `a·√v` of each lane's channels (0 where the lane is not seeded).
+    scale: Vec<[f64; 2]>,
+}
+
+/// Where a [`NoiseLanes`]'s seeded numbers come from.
+#[derive(Debug)]
+enum Draw {
+    /// No lane is seeded.
+    Nothing,
+    /// Each seeded lane's own streams.
+    PerLane(Vec<Option<[NormalStream; 2]>>),
+    /// All sixteen streams side by side (AVX-512).
+    #[cfg(target_arch = "x86_64")]
+    AllAtOnce(chacha8::ChaCha8Streams),
 }
 
 impl<'a> NoiseLanes<'a> {
-    /// The lanes of `sources` (at most eight), their streams computed at `level`.
+    /// The lanes of `sources` (at most eight); `level` is the batch's, and chooses how the
+    /// numbers are computed, not which.
     pub fn new(sources: Vec<NoiseSource<'a>>, level: SimdLevel) -> Self {
-        assert!(2 * sources.len() <= chacha8::STREAMS, "at most {} lanes", chacha8::STREAMS / 2);
-        let mut streams = None;
-        let mut scale = [0.0; chacha8::STREAMS];
-        for (i, source) in sources.iter().enumerate() {
-            if let NoiseSource::Seeded { seed, run, scale: a } = *source {
-                let streams = streams.get_or_insert_with(|| ChaCha8Streams::new(level));
-                streams.set(2 * i, key(seed, run, TAG_NOISE), CHANNEL_POSITION);
-                streams.set(2 * i + 1, key(seed, run, TAG_NOISE), CHANNEL_VELOCITY);
-                scale[2 * i] = a;
-                scale[2 * i + 1] = a;
+        assert!(sources.len() <= 8, "at most eight lanes");
+        let scale = sources.iter().map(|s| if let NoiseSource::Seeded { scale, .. } = s { [*scale; 2] } else { [0.0; 2] }).collect();
+        let seeded = |s: &NoiseSource| matches!(s, NoiseSource::Seeded { .. });
+        let draw = if !sources.iter().any(seeded) {
+            Draw::Nothing
+        } else {
+            Self::all_at_once(&sources, level).unwrap_or_else(|| {
+                Draw::PerLane(
+                    sources
+                        .iter()
+                        .map(|s| match *s {
+                            NoiseSource::Seeded { seed, run, .. } => Some([CHANNEL_POSITION, CHANNEL_VELOCITY].map(|c| NormalStream::new(seed, run, c))),
+                            _ => None,
+                        })
+                        .collect(),
+                )
+            })
+        };
+        NoiseLanes { sources, draw, scale }
+    }
+
+    /// The sixteen-stream draw, if the level is AVX-512 and there is more than one lane.
+    fn all_at_once(sources: &[NoiseSource<'a>], level: SimdLevel) -> Option<Draw> {
+        #[cfg(target_arch = "x86_64")]
+        if level == SimdLevel::Avx512 && sources.len() > 1 {
+            let mut streams = chacha8::ChaCha8Streams::new()?;
+            for (i, source) in sources.iter().enumerate() {
+                if let NoiseSource::Seeded { seed, run, .. } = *source {
+                    streams.set(2 * i, key(seed, run, TAG_NOISE), CHANNEL_POSITION);
+                    streams.set(2 * i + 1, key(seed, run, TAG_NOISE), CHANNEL_VELOCITY);
+                }
             }
+            return Some(Draw::AllAtOnce(streams));
         }
-        let all_at_once = streams.as_ref().is_some_and(|s: &ChaCha8Streams| s.level() == SimdLevel::Avx512) && sources.len() > 1;
-        NoiseLanes { sources, streams, scale, all_at_once }
+        let _ = (sources, level);
+        None
     }
 
     /// Whether lane `i` has no noise.
@@ -156,52 +190,30 @@ impl<'a> NoiseLanes<'a> {
     /// samples are drawn in order, index `k` at the k-th call.
     #[inline(always)]
     pub fn next_samples(&mut self, k: usize, out: &mut [[f64; 2]]) {
-        let Some(streams) = self.streams.as_mut() else {
-            for (sample, source) in out.iter_mut().zip(&self.sources) {
-                *sample = if let NoiseSource::Given(samples) = source { samples[k] } else { [0.0, 0.0] };
-            }
-            return;
-        };
-        let normals = if self.all_at_once {
-            // SAFETY: `all_at_once` only at the AVX-512 level, capped to what the CPU has.
-            #[cfg(target_arch = "x86_64")]
-            unsafe {
-                draw_all_avx512(streams)
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            unreachable!("AVX-512 is x86-64")
-        } else {
-            let mut normals = [0.0; chacha8::STREAMS];
-            for (i, source) in self.sources.iter().enumerate() {
-                if let NoiseSource::Seeded { .. } = source {
-                    for s in [2 * i, 2 * i + 1] {
-                        normals[s] = ziggurat::standard_normal(&mut || streams.next_u64(s));
+        match &mut self.draw {
+            Draw::Nothing => {}
+            Draw::PerLane(streams) => {
+                for ((sample, streams), scale) in out.iter_mut().zip(streams.iter_mut()).zip(&self.scale) {
+                    if let Some([position, velocity]) = streams {
+                        *sample = [scale[0] * position.next_normal(), scale[1] * velocity.next_normal()];
                     }
                 }
             }
-            normals
-        };
-        for (i, sample) in out.iter_mut().enumerate() {
-            *sample = [self.scale[2 * i] * normals[2 * i], self.scale[2 * i + 1] * normals[2 * i + 1]];
-        }
-        for (i, source) in self.sources.iter().enumerate() {
-            match source {
-                NoiseSource::Seeded { .. } => {}
-                NoiseSource::Off => out[i] = [0.0, 0.0],
-                NoiseSource::Given(samples) => out[i] = samples[k],
+            #[cfg(target_arch = "x86_64")]
+            Draw::AllAtOnce(streams) => {
+                let normals = streams.next_normals();
+                for (i, (sample, scale)) in out.iter_mut().zip(&self.scale).enumerate() {
+                    *sample = [scale[0] * normals[2 * i], scale[1] * normals[2 * i + 1]];
+                }
             }
         }
-    }
-}
-
-/// The next standard normal number of every stream, first words and their test in AVX-512 registers.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-unsafe fn draw_all_avx512(streams: &mut ChaCha8Streams) -> [f64; chacha8::STREAMS] {
-    // SAFETY: the caller's level says the CPU has AVX-512 F and DQ.
-    unsafe {
-        let first = streams.next_u64_each_avx512();
-        ziggurat::standard_normals_avx512(first, &mut |s| streams.next_u64(s))
+        for (sample, source) in out.iter_mut().zip(&self.sources) {
+            match source {
+                NoiseSource::Seeded { .. } => {}
+                NoiseSource::Off => *sample = [0.0, 0.0],
+                NoiseSource::Given(samples) => *sample = samples[k],
+            }
+        }
     }
 }
 
@@ -245,7 +257,7 @@ mod tests {
     #[test]
     fn batch_lanes_draw_each_runs_own_numbers() {
         let given: Vec<[f64; 2]> = (0..3000).map(|k| [k as f64, -(k as f64)]).collect();
-        for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
+        for level in [SimdLevel::Avx512, SimdLevel::Portable] {
             let sources: Vec<NoiseSource> = (0..8u64)
                 .map(|i| match i {
                     3 => NoiseSource::Off,
@@ -254,6 +266,8 @@ mod tests {
                 })
                 .collect();
             let mut lanes = NoiseLanes::new(sources.clone(), crate::simulate::capped(level));
+            #[cfg(target_arch = "x86_64")]
+            assert_eq!(matches!(lanes.draw, Draw::AllAtOnce(_)), crate::simulate::capped(level) == SimdLevel::Avx512);
             let mut alone: Vec<Option<[NormalStream; 2]>> = (0..8u64)
                 .map(|i| matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c))))
                 .collect();

@@ -3,7 +3,9 @@
 //! bits for the layer).
 //!
 //! One function serves every stream (a run's [`super::NormalStream`], a batch's
-//! [`super::NoiseLanes`]), so a run's noise is the same numbers whichever path draws it.
+//! [`super::NoiseLanes`]), and the sixteen-stream draw of [`super::chacha8`] runs its
+//! first test with the same IEEE operations, so a run's noise is the same numbers
+//! whichever path draws it.
 
 /// The uniform number in [0, 1) of a random word's 53 high bits.
 #[inline(always)]
@@ -26,49 +28,11 @@ pub fn standard_normal(next_u64: &mut impl FnMut() -> u64) -> f64 {
     rejected(next_u64, i, u)
 }
 
-/// [`standard_normal`] of sixteen streams at once: number `s` from the words of stream
-/// `s`, its first in lane `s % 8` of `first[s / 8]` and the others from `next_u64(s)`
-/// (needed by about 1 % of draws). The first words' test is vectorised; the IEEE
-/// operations are those of [`standard_normal`], in the same order, so are the numbers.
-///
-/// # Safety
-/// The CPU must have AVX-512 F and DQ.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq")]
-#[inline]
-pub unsafe fn standard_normals_avx512(first: [core::arch::x86_64::__m512i; 2], next_u64: &mut impl FnMut(usize) -> u64) -> [f64; 16] {
-    use core::arch::x86_64::*;
-    let z = table();
-    let mut normals = [0.0; 16];
-    for (half, bits) in first.into_iter().enumerate() {
-        let layer = _mm512_and_si512(bits, _mm512_set1_epi64(0x7f));
-        // uniform(bits) = (bits >> 11) as f64 · 2⁻⁵³, then u = 2·uniform − 1, as in `standard_normal`.
-        let uniform = _mm512_mul_pd(_mm512_cvtepu64_pd(_mm512_srli_epi64::<11>(bits)), _mm512_set1_pd(1.0 / (1u64 << 53) as f64));
-        let u = _mm512_sub_pd(_mm512_mul_pd(_mm512_set1_pd(2.0), uniform), _mm512_set1_pd(1.0));
-        // SAFETY (all): gathers at layers < 128 of 128- and 129-entry tables; 8-lane stores into 8-element arrays.
-        let ratio = unsafe { _mm512_i64gather_pd::<8>(layer, z.ratio.as_ptr()) };
-        let x = unsafe { _mm512_i64gather_pd::<8>(layer, z.x.as_ptr()) };
-        let accepted = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(_mm512_abs_pd(u), ratio);
-        unsafe { _mm512_storeu_pd(normals[8 * half..].as_mut_ptr(), _mm512_mul_pd(u, x)) };
-        if accepted != 0xff {
-            let (mut layers, mut us) = ([0u64; 8], [0.0; 8]);
-            unsafe {
-                _mm512_storeu_si512(layers.as_mut_ptr().cast(), layer);
-                _mm512_storeu_pd(us.as_mut_ptr(), u);
-            }
-            for j in (0..8).filter(|j| accepted >> j & 1 == 0) {
-                normals[8 * half + j] = rejected(&mut || next_u64(8 * half + j), layers[j] as usize, us[j]);
-            }
-        }
-    }
-    normals
-}
-
 /// The rest of [`standard_normal`] after a first word that fell outside its layer's
 /// inner box: the wedge test, then more words until one is accepted.
 #[cold]
 #[inline(never)]
-fn rejected(next_u64: &mut impl FnMut() -> u64, mut i: usize, mut u: f64) -> f64 {
+pub(super) fn rejected(next_u64: &mut impl FnMut() -> u64, mut i: usize, mut u: f64) -> f64 {
     let z = table();
     loop {
         if i == 0 {
@@ -105,12 +69,12 @@ const ZIG_R: f64 = 3.442_619_855_899;
 const ZIG_V: f64 = 9.912_563_035_262_17e-3;
 
 /// The ziggurat's layer edges `x[i]` and ratios `x[i+1]/x[i]` (Doornik's construction).
-struct Ziggurat {
-    x: [f64; ZIG_LAYERS + 1],
-    ratio: [f64; ZIG_LAYERS],
+pub(super) struct Ziggurat {
+    pub(super) x: [f64; ZIG_LAYERS + 1],
+    pub(super) ratio: [f64; ZIG_LAYERS],
 }
 
-fn table() -> &'static Ziggurat {
+pub(super) fn table() -> &'static Ziggurat {
     static TABLE: std::sync::OnceLock<Ziggurat> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
         let mut x = [0.0; ZIG_LAYERS + 1];
