@@ -62,6 +62,10 @@ pub enum NoiseInput<'a> {
     },
     /// Explicit samples `(n1, n2)` in m and m/s, one per `noise_period`, used as they are.
     Given(&'a [[f64; 2]]),
+    /// Standard normal samples, one pair per `noise_period`, scaled by `noise_amp·√noise_var`
+    /// as the seeded stream's are: how a sweep hands one draw of a sample point's noise
+    /// ([`crate::noise::standard_normals`]) to every controller it compares there.
+    Normals(&'a [[f64; 2]]),
 }
 
 /// One output sample, at a step start `t_n = n·h` (and at the final time).
@@ -260,6 +264,10 @@ fn noise_source<'a>(p: &Params, noise: NoiseInput<'a>) -> Result<NoiseSource<'a>
             check_given_noise(p, samples)?;
             NoiseSource::Given(samples)
         }
+        NoiseInput::Normals(normals) => {
+            check_given_noise(p, normals)?;
+            NoiseSource::scaled(normals, p.noise_amp, p.noise_var)
+        }
     })
 }
 
@@ -306,6 +314,14 @@ impl BatchKey {
             p.steps_per_control() as u64,
             controller as u64,
         ])
+    }
+
+    /// The key with the controller left out: batches of the controllers compared at the
+    /// same sample points share it.
+    pub fn without_controller(self) -> Self {
+        let mut key = self.0;
+        key[9] = u64::MAX;
+        BatchKey(key)
     }
 }
 

@@ -99,6 +99,13 @@ pub enum NoiseSource<'a> {
     },
     /// Given samples `(n1, n2)` in m and m/s, used as they are.
     Given(&'a [[f64; 2]]),
+    /// Given standard normal samples, scaled by `a·√v` as the seeded stream's are.
+    Scaled {
+        /// `a·√v`.
+        scale: f64,
+        /// The samples, one `(position, velocity)` pair per `noise_period`.
+        normals: &'a [[f64; 2]],
+    },
 }
 
 impl<'a> NoiseSource<'a> {
@@ -111,6 +118,34 @@ impl<'a> NoiseSource<'a> {
             NoiseSource::Seeded { scale, seed, run }
         }
     }
+
+    /// Standard normal samples scaled by `a·√v` (off when that is 0).
+    pub fn scaled(normals: &'a [[f64; 2]], amp: f64, var: f64) -> Self {
+        let scale = amp * var.sqrt();
+        if scale == 0.0 {
+            NoiseSource::Off
+        } else {
+            NoiseSource::Scaled { scale, normals }
+        }
+    }
+}
+
+/// The first `n` standard normal samples of the seeded stream of each of `runs` under
+/// `seed`, one `Vec` per run: what [`NoiseSource::seeded`] draws, before its scaling.
+/// The lanes are drawn eight at a time, as a batch draws them, at `level`.
+pub fn standard_normals(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> Vec<Vec<[f64; 2]>> {
+    let mut out: Vec<Vec<[f64; 2]>> = runs.iter().map(|_| Vec::with_capacity(n)).collect();
+    for (lanes_runs, lanes_out) in runs.chunks(8).zip(out.chunks_mut(8)) {
+        let mut lanes = NoiseLanes::new(lanes_runs.iter().map(|&run| NoiseSource::Seeded { scale: 1.0, seed, run }).collect(), level);
+        let mut drawn = vec![[0.0; 2]; lanes_runs.len()];
+        for k in 0..n {
+            lanes.next_samples(k, &mut drawn);
+            for (v, d) in lanes_out.iter_mut().zip(&drawn) {
+                v.push(*d);
+            }
+        }
+    }
+    out
 }
 
 /// The measurement noise of a batch of up to eight runs, drawn sample by sample.
@@ -144,7 +179,13 @@ impl<'a> NoiseLanes<'a> {
     /// numbers are computed, not which.
     pub fn new(sources: Vec<NoiseSource<'a>>, level: SimdLevel) -> Self {
         assert!(sources.len() <= 8, "at most eight lanes");
-        let scale = sources.iter().map(|s| if let NoiseSource::Seeded { scale, .. } = s { [*scale; 2] } else { [0.0; 2] }).collect();
+        let scale = sources
+            .iter()
+            .map(|s| match s {
+                NoiseSource::Seeded { scale, .. } | NoiseSource::Scaled { scale, .. } => [*scale; 2],
+                _ => [0.0; 2],
+            })
+            .collect();
         let seeded = |s: &NoiseSource| matches!(s, NoiseSource::Seeded { .. });
         let draw = if !sources.iter().any(seeded) {
             Draw::Nothing
@@ -208,10 +249,12 @@ impl<'a> NoiseLanes<'a> {
             }
         }
         for (sample, source) in out.iter_mut().zip(&self.sources) {
-            match source {
+            match *source {
                 NoiseSource::Seeded { .. } => {}
                 NoiseSource::Off => *sample = [0.0, 0.0],
                 NoiseSource::Given(samples) => *sample = samples[k],
+                // The same product as the seeded lanes': a·√v times the normal number.
+                NoiseSource::Scaled { scale, normals } => *sample = [scale * normals[k][0], scale * normals[k][1]],
             }
         }
     }
@@ -281,6 +324,29 @@ mod tests {
                         _ => [0.0, 0.0],
                     };
                     assert_eq!(drawn[i], want, "level {level:?} lane {i} sample {k}");
+                }
+            }
+        }
+    }
+
+    /// `standard_normals`, scaled, is what the seeded lanes draw, at every level and for
+    /// a partial last group of lanes.
+    #[test]
+    fn standard_normals_are_the_seeded_draws_unscaled() {
+        let runs: Vec<u64> = (40..51).collect();
+        for level in [SimdLevel::Avx512, SimdLevel::Portable] {
+            let normals = standard_normals(9, &runs, 700, crate::simulate::capped(level));
+            for (run, normals) in runs.iter().zip(&normals) {
+                let [mut p, mut v] = [0, 1].map(|c| NormalStream::new(9, *run, c));
+                for (k, n) in normals.iter().enumerate() {
+                    assert_eq!(*n, [p.next_normal(), v.next_normal()], "level {level:?} run {run} sample {k}");
+                }
+                assert_eq!(normals.len(), 700);
+                let mut lanes = NoiseLanes::new(vec![NoiseSource::scaled(normals, 0.001, 0.2), NoiseSource::seeded(9, *run, 0.001, 0.2)], crate::simulate::capped(level));
+                let mut drawn = [[0.0; 2]; 2];
+                for k in 0..700 {
+                    lanes.next_samples(k, &mut drawn);
+                    assert_eq!(drawn[0], drawn[1], "scaled equals seeded, run {run} sample {k}");
                 }
             }
         }

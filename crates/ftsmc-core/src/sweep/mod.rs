@@ -26,6 +26,7 @@ use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
 use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
 use crate::lanes::Real;
+use crate::noise::standard_normals;
 use crate::simulate::{run_batch_at, run_with, simd_level, BatchKey, BatchLanes, NoiseInput, Status};
 
 /// Largest number of runs a sweep may have.
@@ -34,6 +35,11 @@ pub const MAX_RUNS: u64 = 1 << 40;
 /// Runs of at most this many steps share a chunk's [`TimeGrid`] (24 bytes × 3 per step:
 /// 75 MB at most); longer runs compute their sines and cosines on the spot.
 pub const GRID_MAX_STEPS: usize = 1 << 20;
+
+/// The largest noise draw a task of batches shares (bytes): 4 MiB, 32,768 samples of a
+/// batch of eight, i.e. runs up to 327 s at the default `noise_period`. Longer runs
+/// draw their noise as they go, once per controller (the same numbers).
+pub const NOISE_SHARE_MAX_BYTES: usize = 4 << 20;
 
 /// A value in a spec: a number or a choice's name.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -556,8 +562,16 @@ impl Sweep {
                 .map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params)))
                 .collect();
             let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(BatchLanes::LANES).map(move |b| (key, b))).collect();
+            // The batches of the controllers compared at the same sample points (the same key
+            // but for the controller, the same noise keys lane by lane) draw the same noise:
+            // one task draws it once for all of them.
+            let mut tasks: BTreeMap<(BatchKey, Vec<u64>), Vec<usize>> = BTreeMap::new();
+            for (b, (key, batch)) in batches.iter().enumerate() {
+                tasks.entry((key.without_controller(), batch.iter().map(|&k| configs[k].1.noise_key).collect())).or_default().push(b);
+            }
+            let tasks: Vec<Vec<usize>> = tasks.into_values().collect();
             let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
-            let done: Vec<Vec<(usize, Row)>> = batches.par_iter().map(|(key, batch)| self.run_members(&configs, batch, grids.get(*key), stop)).collect::<Result<_, _>>()?;
+            let done: Vec<Vec<(usize, Row)>> = tasks.par_iter().map(|task| self.run_task(&configs, &batches, task, &grids, stop)).collect::<Result<_, _>>()?;
             for (k, r) in done.into_iter().flatten() {
                 rows[k] = Some(r);
             }
@@ -565,13 +579,35 @@ impl Sweep {
         })
     }
 
-    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: Option<&TimeGrid>, stop: &AtomicBool) -> Result<Vec<(usize, Row)>, RunPanic> {
+    /// The batches `task` of `batches`, which share their noise: drawn once when there is
+    /// more than one of them and the draw is small ([`NOISE_SHARE_MAX_BYTES`]).
+    fn run_task(&self, configs: &[(u64, RunConfig)], batches: &[(&BatchKey, &[usize])], task: &[usize], grids: &BTreeMap<BatchKey, TimeGrid>, stop: &AtomicBool) -> Result<Vec<(usize, Row)>, RunPanic> {
+        let first = batches[task[0]].1;
+        let p = &configs[first[0]].1.params;
+        let n = p.n_noise_samples();
+        let noisy = first.iter().any(|&k| configs[k].1.params.noise_amp * configs[k].1.params.noise_var.sqrt() != 0.0);
+        let share = task.len() > 1 && noisy && n * first.len() * core::mem::size_of::<[f64; 2]>() <= NOISE_SHARE_MAX_BYTES && !stop.load(std::sync::atomic::Ordering::Relaxed);
+        let keys: Vec<u64> = first.iter().map(|&k| configs[k].1.noise_key).collect();
+        // A draw that fails (it cannot, short of a bug) leaves each batch to draw its own.
+        let normals = share.then(|| catch_unwind(AssertUnwindSafe(|| standard_normals(self.spec.seed, &keys, n, simd_level()))).ok()).flatten();
+        let mut rows = Vec::with_capacity(task.len() * first.len());
+        for &b in task {
+            let (key, batch) = batches[b];
+            rows.extend(self.run_members(configs, batch, grids.get(key), stop, normals.as_deref())?);
+        }
+        Ok(rows)
+    }
+
+    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: Option<&TimeGrid>, stop: &AtomicBool, normals: Option<&[Vec<[f64; 2]>]>) -> Result<Vec<(usize, Row)>, RunPanic> {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
             let stopped = || Err(spec_error("stop", "the sweep was stopped before this run began"));
             return Ok(batch.iter().map(|&k| (k, row(configs[k].0, configs[k].1.clone(), stopped()))).collect());
         }
         let ps: Vec<Params> = batch.iter().map(|&k| configs[k].1.params.clone()).collect();
-        let noise: Vec<NoiseInput<'_>> = batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect();
+        let noise: Vec<NoiseInput<'_>> = match normals {
+            Some(normals) => normals.iter().map(|n| NoiseInput::Normals(n)).collect(),
+            None => batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect(),
+        };
         let controller = configs[batch[0]].1.controller;
         match catch_unwind(AssertUnwindSafe(|| run_batch_at(simd_level(), &ps, controller, &noise, grid, Some(stop)))) {
             Ok(Ok(outcomes)) => Ok(batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect()),
