@@ -1,6 +1,7 @@
 //! A batch gives every run the numbers it gets alone, at every SIMD level this
 //! CPU has (AVX-512, AVX2, portable), with full and partial batches and with
-//! lanes that diverge part way.
+//! lanes that diverge part way, a lane without noise, and the noise draw a sweep
+//! shares between the controllers it compares.
 
 use ftsmc_core::simulate::{run_batch_at, run_with, NoiseInput, SimdLevel};
 use ftsmc_core::{ControllerKind, PaperRun, Params, Value};
@@ -17,6 +18,9 @@ fn runs(n: usize, friction: &str) -> Vec<Params> {
             if i == 2 {
                 p.chi = 1e7; // diverges: |x1| passes x1_max, or the state stops being finite
                 p.s_min = 1e-12;
+            }
+            if i == 3 {
+                p.noise_amp = 0.0; // a lane without noise among seeded ones
             }
             p
         })
@@ -42,6 +46,15 @@ fn every_level_gives_each_run_its_numbers_alone() {
                     for (i, ((mb, sb), (ma, sa))) in batch.iter().zip(&alone).enumerate() {
                         assert_eq!(sb, sa, "{level:?} {controller:?} {friction} run {i}: status");
                         assert_eq!(bits(mb), bits(ma), "{level:?} {controller:?} {friction} run {i}: metrics");
+                    }
+                    // The draw a sweep shares between controllers gives the same numbers.
+                    let keys: Vec<u64> = (0..n as u64).collect();
+                    let normals = ftsmc_core::noise::standard_normals(9, &keys, ps[0].n_noise_samples(), level);
+                    let shared: Vec<NoiseInput<'_>> = normals.iter().map(|v| NoiseInput::Normals(v)).collect();
+                    let batch = run_batch_at(level, &ps, controller, &shared, None, None).unwrap();
+                    for (i, ((mb, sb), (ma, sa))) in batch.iter().zip(&alone).enumerate() {
+                        assert_eq!(sb, sa, "{level:?} {controller:?} {friction} run {i}: status, shared noise");
+                        assert_eq!(bits(mb), bits(ma), "{level:?} {controller:?} {friction} run {i}: metrics, shared noise");
                     }
                 }
             }
