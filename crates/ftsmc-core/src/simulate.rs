@@ -316,8 +316,8 @@ impl BatchKey {
         ])
     }
 
-    /// The key with the controller left out: batches of the controllers compared at the
-    /// same sample points share it.
+    /// The key with the controller left out: what the batches of the controllers compared
+    /// at the same sample points share (their time grid, and their noise if the noise keys match).
     pub fn without_controller(self) -> Self {
         let mut key = self.0;
         key[9] = u64::MAX;

@@ -556,7 +556,12 @@ impl Sweep {
             }
             // A shared grid pays when several batches look it up, and must stay small:
             // long runs compute their sines on the spot (the same numbers, by construction).
-            let grids: BTreeMap<BatchKey, TimeGrid> = groups
+            // The controllers' groups of the same key share one (it holds no controller).
+            let mut by_grid: BTreeMap<BatchKey, Vec<usize>> = BTreeMap::new();
+            for (key, members) in &groups {
+                by_grid.entry(key.without_controller()).or_default().extend_from_slice(members);
+            }
+            let grids: BTreeMap<BatchKey, TimeGrid> = by_grid
                 .par_iter()
                 .filter(|(_, members)| members.len() > BatchLanes::LANES && configs[members[0]].1.params.n_steps() <= GRID_MAX_STEPS)
                 .map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params)))
@@ -593,7 +598,7 @@ impl Sweep {
         let mut rows = Vec::with_capacity(task.len() * first.len());
         for &b in task {
             let (key, batch) = batches[b];
-            rows.extend(self.run_members(configs, batch, grids.get(key), stop, normals.as_deref())?);
+            rows.extend(self.run_members(configs, batch, grids.get(&key.without_controller()), stop, normals.as_deref())?);
         }
         Ok(rows)
     }
