@@ -12,5 +12,6 @@ fn main() {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let t0 = std::time::Instant::now();
     let rows = sweep.run_range(0, sweep.n_runs, &pool).expect("no panic");
-    eprintln!("{} runs in {:.3} s", rows.len(), t0.elapsed().as_secs_f64());
+    let completed = rows.iter().filter(|r| r.status == ftsmc_core::sweep::RunStatus::Completed).count();
+    eprintln!("{} runs in {:.3} s ({completed} completed)", rows.len(), t0.elapsed().as_secs_f64());
 }
