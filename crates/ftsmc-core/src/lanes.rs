@@ -1,8 +1,8 @@
 //! The number type of the closed loop: one run (`f64`) or a batch of runs in
-//! lanes ([`F64x4`]), with the same operations in the same order per lane.
+//! lanes ([`Lanes`]; batches use [`F64x8`]), with the same operations in the same order per lane.
 //!
 //! Everything the closed loop computes per run is written once, generic over
-//! [`Real`]. A lane of an `F64x4` therefore goes through exactly the IEEE
+//! [`Real`]. A lane of a `Lanes` therefore goes through exactly the IEEE
 //! operations the `f64` path performs, and a run's numbers are bit-identical
 //! whichever path, batch or lane computed it. Branches become selects; `pow` is
 //! [`crate::math::pow_kernel`] lane by lane.
