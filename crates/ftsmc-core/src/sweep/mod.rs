@@ -533,7 +533,7 @@ impl Sweep {
     /// Runs `start..end` in parallel on `pool`, rows in index order.
     ///
     /// Runs that share a [`BatchKey`] go `BatchLanes::LANES` at a time through the lanes of one
-    /// batch ([`run_batch`]); a row is bit-identical to [`Sweep::run`] of its index.
+    /// batch ([`crate::simulate::run_batch`]), controllers compared at the same points sharing one noise draw; a row is bit-identical to [`Sweep::run`] of its index.
     /// A panic in any worker is caught and returned with the index of the run it hit.
     pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Result<Vec<Row>, RunPanic> {
         self.run_range_until(start, end, pool, &AtomicBool::new(false))
