@@ -12,7 +12,7 @@ fn main() {
     }
     println!("one stream: {:.2} ns per normal", t0.elapsed().as_secs_f64() / n as f64 * 1e9);
     for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
-        let sources: Vec<_> = (0..8).map(|i| NoiseSource::seeded(1, i, 0.001, 0.2)).collect();
+        let sources: Vec<_> = (0..8).map(|i| NoiseSource::seeded(1, i, 0.001 * 0.2f64.sqrt())).collect();
         let mut lanes = NoiseLanes::new(sources, ftsmc_core::simulate::capped(level));
         let mut drawn = [[0.0; 2]; 8];
         let t0 = std::time::Instant::now();

@@ -295,6 +295,12 @@ impl Params {
         (self.t_end / self.h * (1.0 - 1e-12)).ceil().max(1.0) as usize
     }
 
+    /// The measurement noise's standard deviation `noise_amp·√noise_var` (MODEL.md
+    /// "Measurement"); 0 means noise off.
+    pub fn noise_scale(&self) -> f64 {
+        self.noise_amp * self.noise_var.sqrt()
+    }
+
     /// Number of noise samples a run touches: one per `noise_period` over `[0, n_steps·h]`.
     pub fn n_noise_samples(&self) -> usize {
         crate::noise::sample_index(self.n_steps() as f64 * self.h, self.noise_period) + 1

@@ -259,14 +259,14 @@ fn check_given_noise(p: &Params, samples: &[[f64; 2]]) -> Result<(), Error> {
 
 fn noise_source<'a>(p: &Params, noise: NoiseInput<'a>) -> Result<NoiseSource<'a>, Error> {
     Ok(match noise {
-        NoiseInput::Seeded { seed, run } => NoiseSource::seeded(seed, run, p.noise_amp, p.noise_var),
+        NoiseInput::Seeded { seed, run } => NoiseSource::seeded(seed, run, p.noise_scale()),
         NoiseInput::Given(samples) => {
             check_given_noise(p, samples)?;
             NoiseSource::Given(samples)
         }
         NoiseInput::Normals(normals) => {
             check_given_noise(p, normals)?;
-            NoiseSource::scaled(normals, p.noise_amp, p.noise_var)
+            NoiseSource::scaled(normals, p.noise_scale())
         }
     })
 }

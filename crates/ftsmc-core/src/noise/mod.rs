@@ -109,9 +109,9 @@ pub enum NoiseSource<'a> {
 }
 
 impl<'a> NoiseSource<'a> {
-    /// The seeded source of run `run` under `seed` with amplitude `a` and variance `v` (off when `a·√v = 0`).
-    pub fn seeded(seed: u64, run: u64, amp: f64, var: f64) -> Self {
-        let scale = amp * var.sqrt();
+    /// The seeded source of run `run` under `seed`, scaled by `scale = a·√v`
+    /// ([`crate::Params::noise_scale`]; off when it is 0).
+    pub fn seeded(seed: u64, run: u64, scale: f64) -> Self {
         if scale == 0.0 {
             NoiseSource::Off
         } else {
@@ -119,9 +119,8 @@ impl<'a> NoiseSource<'a> {
         }
     }
 
-    /// Standard normal samples scaled by `a·√v` (off when that is 0).
-    pub fn scaled(normals: &'a [[f64; 2]], amp: f64, var: f64) -> Self {
-        let scale = amp * var.sqrt();
+    /// Standard normal samples scaled by `scale = a·√v` (off when it is 0).
+    pub fn scaled(normals: &'a [[f64; 2]], scale: f64) -> Self {
         if scale == 0.0 {
             NoiseSource::Off
         } else {
@@ -305,7 +304,7 @@ mod tests {
                 .map(|i| match i {
                     3 => NoiseSource::Off,
                     5 => NoiseSource::Given(&given),
-                    _ => NoiseSource::seeded(11, 100 + i, 0.001 * (i + 1) as f64, 0.2),
+                    _ => NoiseSource::seeded(11, 100 + i, 0.001 * (i + 1) as f64 * 0.2f64.sqrt()),
                 })
                 .collect();
             let mut lanes = NoiseLanes::new(sources.clone(), crate::simulate::capped(level));
@@ -342,7 +341,7 @@ mod tests {
                     assert_eq!(*n, [p.next_normal(), v.next_normal()], "level {level:?} run {run} sample {k}");
                 }
                 assert_eq!(normals.len(), 700);
-                let mut lanes = NoiseLanes::new(vec![NoiseSource::scaled(normals, 0.001, 0.2), NoiseSource::seeded(9, *run, 0.001, 0.2)], crate::simulate::capped(level));
+                let mut lanes = NoiseLanes::new(vec![NoiseSource::scaled(normals, 0.001 * 0.2f64.sqrt()), NoiseSource::seeded(9, *run, 0.001 * 0.2f64.sqrt())], crate::simulate::capped(level));
                 let mut drawn = [[0.0; 2]; 2];
                 for k in 0..700 {
                     lanes.next_samples(k, &mut drawn);

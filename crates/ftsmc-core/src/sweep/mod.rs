@@ -590,7 +590,7 @@ impl Sweep {
         let first = batches[task[0]].1;
         let p = &configs[first[0]].1.params;
         let n = p.n_noise_samples();
-        let noisy = first.iter().any(|&k| configs[k].1.params.noise_amp * configs[k].1.params.noise_var.sqrt() != 0.0);
+        let noisy = first.iter().any(|&k| configs[k].1.params.noise_scale() != 0.0);
         let share = task.len() > 1 && noisy && n * first.len() * core::mem::size_of::<[f64; 2]>() <= NOISE_SHARE_MAX_BYTES && !stop.load(std::sync::atomic::Ordering::Relaxed);
         let keys: Vec<u64> = first.iter().map(|&k| configs[k].1.noise_key).collect();
         // A draw that fails (it cannot, short of a bug) leaves each batch to draw its own.
