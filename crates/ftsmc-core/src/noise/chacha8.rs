@@ -89,12 +89,6 @@ impl ChaCha8Streams {
 
     /// The next 64-bit word of every stream, `[next_u64(0), …, next_u64(15)]`, streams
     /// 0–7 in the first register and 8–15 in the second, read with two gathers.
-    #[inline(always)]
-    pub fn next_u64_each(&mut self) -> [__m512i; 2] {
-        // SAFETY: `new` checked the CPU has AVX-512 F.
-        unsafe { self.next_u64_each_avx512() }
-    }
-
     #[target_feature(enable = "avx512f")]
     #[inline]
     unsafe fn next_u64_each_avx512(&mut self) -> [__m512i; 2] {
@@ -287,9 +281,9 @@ mod tests {
         for round in 0..3000usize {
             if round % 3 == 0 {
                 let mut words = [0u64; STREAMS];
-                let [lo, hi] = streams.next_u64_each();
-                // SAFETY: 8-lane stores into a 16-element array, on a CPU with AVX-512 (`new`).
+                // SAFETY: a CPU with AVX-512 (`new`); 8-lane stores into a 16-element array.
                 unsafe {
+                    let [lo, hi] = streams.next_u64_each_avx512();
                     _mm512_storeu_si512(words.as_mut_ptr().cast(), lo);
                     _mm512_storeu_si512(words[8..].as_mut_ptr().cast(), hi);
                 }

@@ -157,8 +157,10 @@ pub fn standard_normals(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> 
 pub struct NoiseLanes<'a> {
     sources: Vec<NoiseSource<'a>>,
     draw: Draw,
-    /// `a·√v` of each lane's channels (0 where the lane is not seeded).
-    scale: Vec<[f64; 2]>,
+    /// `a·√v` of each lane (0 where the lane is not seeded).
+    scale: Vec<f64>,
+    /// The lanes that are not seeded, filled from their sources after each draw.
+    unseeded: Vec<usize>,
 }
 
 /// Where a [`NoiseLanes`]'s seeded numbers come from.
@@ -178,14 +180,9 @@ impl<'a> NoiseLanes<'a> {
     /// numbers are computed, not which.
     pub fn new(sources: Vec<NoiseSource<'a>>, level: SimdLevel) -> Self {
         assert!(sources.len() <= 8, "at most eight lanes");
-        let scale = sources
-            .iter()
-            .map(|s| match s {
-                NoiseSource::Seeded { scale, .. } | NoiseSource::Scaled { scale, .. } => [*scale; 2],
-                _ => [0.0; 2],
-            })
-            .collect();
+        let scale = sources.iter().map(|s| if let NoiseSource::Seeded { scale, .. } = s { *scale } else { 0.0 }).collect();
         let seeded = |s: &NoiseSource| matches!(s, NoiseSource::Seeded { .. });
+        let unseeded = (0..sources.len()).filter(|&i| !seeded(&sources[i])).collect();
         let draw = if !sources.iter().any(seeded) {
             Draw::Nothing
         } else {
@@ -201,7 +198,7 @@ impl<'a> NoiseLanes<'a> {
                 )
             })
         };
-        NoiseLanes { sources, draw, scale }
+        NoiseLanes { sources, draw, scale, unseeded }
     }
 
     /// The sixteen-stream draw, if the level is AVX-512 and there is more than one lane.
@@ -235,7 +232,7 @@ impl<'a> NoiseLanes<'a> {
             Draw::PerLane(streams) => {
                 for ((sample, streams), scale) in out.iter_mut().zip(streams.iter_mut()).zip(&self.scale) {
                     if let Some([position, velocity]) = streams {
-                        *sample = [scale[0] * position.next_normal(), scale[1] * velocity.next_normal()];
+                        *sample = [scale * position.next_normal(), scale * velocity.next_normal()];
                     }
                 }
             }
@@ -243,18 +240,17 @@ impl<'a> NoiseLanes<'a> {
             Draw::AllAtOnce(streams) => {
                 let normals = streams.next_normals();
                 for (i, (sample, scale)) in out.iter_mut().zip(&self.scale).enumerate() {
-                    *sample = [scale[0] * normals[2 * i], scale[1] * normals[2 * i + 1]];
+                    *sample = [scale * normals[2 * i], scale * normals[2 * i + 1]];
                 }
             }
         }
-        for (sample, source) in out.iter_mut().zip(&self.sources) {
-            match *source {
-                NoiseSource::Seeded { .. } => {}
-                NoiseSource::Off => *sample = [0.0, 0.0],
-                NoiseSource::Given(samples) => *sample = samples[k],
+        for &i in &self.unseeded {
+            out[i] = match self.sources[i] {
+                NoiseSource::Seeded { .. } | NoiseSource::Off => [0.0, 0.0],
+                NoiseSource::Given(samples) => samples[k],
                 // The same product as the seeded lanes': a·√v times the normal number.
-                NoiseSource::Scaled { scale, normals } => *sample = [scale * normals[k][0], scale * normals[k][1]],
-            }
+                NoiseSource::Scaled { scale, normals } => [scale * normals[k][0], scale * normals[k][1]],
+            };
         }
     }
 }
