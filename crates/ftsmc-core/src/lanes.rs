@@ -1,5 +1,6 @@
 //! The number type of the closed loop: one run (`f64`) or a batch of runs in
-//! lanes ([`Lanes`]; batches use [`F64x8`]), with the same operations in the same order per lane.
+//! lanes ([`Lanes`]; batches use [`F64x8`], or a [`Pair`] of them), with the same operations
+//! in the same order per lane.
 //!
 //! Everything the closed loop computes per run is written once, generic over
 //! [`Real`]. A lane of a `Lanes` therefore goes through exactly the IEEE
@@ -74,7 +75,19 @@ pub trait Real:
         self.abs().lt(Self::splat(f64::INFINITY))
     }
     /// `x^y` by [`pow_kernel`], lane by lane.
-    fn pow(self, y: Self) -> Self;
+    #[inline(always)]
+    fn pow(self, y: Self) -> Self {
+        match self.pow_fast(y) {
+            (v, true) => v,
+            _ => self.pow_each(y),
+        }
+    }
+    /// `x^y` by [`pow_core`] on every lane, and whether that is [`pow_kernel`]'s value on
+    /// every lane (all in its fast domain): a branch-free step that [`Pair`] runs on both
+    /// halves before it tests either.
+    fn pow_fast(self, y: Self) -> (Self, bool);
+    /// `x^y` by [`pow_kernel`], lane by lane, for when [`Real::pow_fast`] does not apply.
+    fn pow_each(self, y: Self) -> Self;
     /// `sgn(x)`: −1, 0, +1; NaN stays NaN (as [`crate::math::sgn`]).
     #[inline(always)]
     fn sgn(self) -> Self {
@@ -157,6 +170,15 @@ impl Real for f64 {
     }
     #[inline(always)]
     fn pow(self, y: Self) -> Self {
+        pow_kernel(self, y)
+    }
+    #[inline(always)]
+    fn pow_fast(self, y: Self) -> (Self, bool) {
+        let (v, ok) = pow_core(self, y);
+        (v, ok & pow_fast_domain(self, y))
+    }
+    #[inline(always)]
+    fn pow_each(self, y: Self) -> Self {
         pow_kernel(self, y)
     }
 }
@@ -280,9 +302,9 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(core::array::from_fn(|i| f64::from_bits((a.0[i].to_bits() & mask.0[i]) | (b.0[i].to_bits() & !mask.0[i]))))
     }
     #[inline(always)]
-    fn pow(self, y: Self) -> Self {
-        // The branch-free core on all lanes, then the slow path for lanes it does not cover:
-        // per lane, the very operations pow_kernel performs.
+    fn pow_fast(self, y: Self) -> (Self, bool) {
+        // The branch-free core on all lanes; where it does not cover a lane, `pow_each`
+        // computes per lane the very operations pow_kernel performs.
         let mut out = [0.0; N];
         let mut all_ok = true;
         for i in 0..N {
@@ -290,12 +312,137 @@ impl<const N: usize> Real for Lanes<N> {
             out[i] = v;
             all_ok &= ok & pow_fast_domain(self.0[i], y.0[i]);
         }
-        if !all_ok {
-            for i in 0..N {
-                out[i] = pow_kernel(self.0[i], y.0[i]);
+        (Lanes(out), all_ok)
+    }
+    #[inline(always)]
+    fn pow_each(self, y: Self) -> Self {
+        Lanes(core::array::from_fn(|i| pow_kernel(self.0[i], y.0[i])))
+    }
+}
+
+/// Two batches side by side: the lanes of the first half, then those of the second, each
+/// operation applied to both halves.
+///
+/// The closed loop of one batch is a chain of dependent `pow`s (two per evaluation of the
+/// FTSMC, three evaluations per step), so a core running one batch mostly waits. Two
+/// halves give it two independent chains to overlap, while each half keeps the
+/// registers and code of a single batch (a plain `Lanes<16>` ran twice as slow per run:
+/// the compiler leaves its array code out of registers).
+/// Per lane, the operations are those of the half, so the numbers are too.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pair<T>(pub T, pub T);
+
+macro_rules! pairwise {
+    ($tr:ident, $f:ident, $tra:ident, $fa:ident) => {
+        impl<T: Real> $tr for Pair<T> {
+            type Output = Pair<T>;
+            #[inline(always)]
+            fn $f(self, b: Pair<T>) -> Pair<T> {
+                Pair(self.0.$f(b.0), self.1.$f(b.1))
             }
         }
-        Lanes(out)
+        impl<T: Real> $tra for Pair<T> {
+            #[inline(always)]
+            fn $fa(&mut self, b: Pair<T>) {
+                *self = (*self).$f(b);
+            }
+        }
+    };
+}
+pairwise!(Add, add, AddAssign, add_assign);
+pairwise!(Sub, sub, SubAssign, sub_assign);
+pairwise!(Mul, mul, MulAssign, mul_assign);
+pairwise!(Div, div, DivAssign, div_assign);
+
+impl<T: Real> Neg for Pair<T> {
+    type Output = Pair<T>;
+    #[inline(always)]
+    fn neg(self) -> Pair<T> {
+        Pair(-self.0, -self.1)
+    }
+}
+
+impl<T: Real> Real for Pair<T> {
+    type Mask = (T::Mask, T::Mask);
+    const LANES: usize = 2 * T::LANES;
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        Pair(T::splat(x), T::splat(x))
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        if i < T::LANES {
+            self.0.lane(i)
+        } else {
+            self.1.lane(i - T::LANES)
+        }
+    }
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        let a = T::from_fn(&mut f);
+        Pair(a, T::from_fn(|i| f(i + T::LANES)))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Pair(self.0.abs(), self.1.abs())
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> Self::Mask {
+        (self.0.gt(b.0), self.1.gt(b.1))
+    }
+    #[inline(always)]
+    fn lt(self, b: Self) -> Self::Mask {
+        (self.0.lt(b.0), self.1.lt(b.1))
+    }
+    #[inline(always)]
+    fn ge(self, b: Self) -> Self::Mask {
+        (self.0.ge(b.0), self.1.ge(b.1))
+    }
+    #[inline(always)]
+    fn le(self, b: Self) -> Self::Mask {
+        (self.0.le(b.0), self.1.le(b.1))
+    }
+    #[inline(always)]
+    fn is_nan(self) -> Self::Mask {
+        (self.0.is_nan(), self.1.is_nan())
+    }
+    #[inline(always)]
+    fn mask_from_fn(mut f: impl FnMut(usize) -> bool) -> Self::Mask {
+        let a = T::mask_from_fn(&mut f);
+        (a, T::mask_from_fn(|i| f(i + T::LANES)))
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        (T::and(a.0, b.0), T::and(a.1, b.1))
+    }
+    #[inline(always)]
+    fn not(a: Self::Mask) -> Self::Mask {
+        (T::not(a.0), T::not(a.1))
+    }
+    #[inline(always)]
+    fn any(a: Self::Mask) -> bool {
+        T::any(a.0) | T::any(a.1)
+    }
+    #[inline(always)]
+    fn mask_lane(a: Self::Mask, i: usize) -> bool {
+        if i < T::LANES {
+            T::mask_lane(a.0, i)
+        } else {
+            T::mask_lane(a.1, i - T::LANES)
+        }
+    }
+    #[inline(always)]
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self {
+        Pair(T::select(mask.0, a.0, b.0), T::select(mask.1, a.1, b.1))
+    }
+    #[inline(always)]
+    fn pow_fast(self, y: Self) -> (Self, bool) {
+        let ((a, a_ok), (b, b_ok)) = (self.0.pow_fast(y.0), self.1.pow_fast(y.1));
+        (Pair(a, b), a_ok & b_ok)
+    }
+    #[inline(always)]
+    fn pow_each(self, y: Self) -> Self {
+        Pair(self.0.pow_each(y.0), self.1.pow_each(y.1))
     }
 }
 
@@ -314,6 +461,25 @@ mod tests {
             for i in 0..4 {
                 assert_eq!(p.0[i].to_bits(), pow_kernel(w[i].abs(), y.0[i]).to_bits());
                 assert_eq!(s.0[i].to_bits(), crate::math::sgn(w[i]).to_bits(), "{}", w[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn pair_lanes_are_the_first_half_then_the_second() {
+        let xs = [0.0, -0.0, 1e-300, 5e-324, 0.37, 2.5, f64::NAN, f64::INFINITY, -3.0, 1e-4, 7.0, -0.5];
+        for w in xs.windows(8) {
+            let v = Pair::<F64x4>::from_fn(|i| w[i]);
+            let y = Pair::<F64x4>::from_fn(|i| [0.6, -0.4, 0.3, 1.7][i % 4]);
+            let (p, s) = (v.abs().pow(y), v.sgn());
+            let big = v.gt(Pair::splat(0.3));
+            let picked = Pair::select(big, v, -v);
+            for i in 0..8 {
+                assert_eq!(v.lane(i).to_bits(), w[i].to_bits());
+                assert_eq!(p.lane(i).to_bits(), pow_kernel(w[i].abs(), y.lane(i)).to_bits(), "pow lane {i}");
+                assert_eq!(s.lane(i).to_bits(), crate::math::sgn(w[i]).to_bits(), "sgn lane {i}");
+                assert_eq!(Pair::<F64x4>::mask_lane(big, i), w[i] > 0.3, "mask lane {i}");
+                assert_eq!(picked.lane(i).to_bits(), if w[i] > 0.3 { w[i] } else { -w[i] }.to_bits(), "select lane {i}");
             }
         }
     }

@@ -9,8 +9,9 @@
 //! microcontroller runs).
 //!
 //! The loop is written once over [`Real`]: [`simulate`] runs it on `f64`, and
-//! [`run_batch`] runs up to eight runs that share a time grid side by side in the
-//! lanes of a [`BatchLanes`] — with, per lane, the very operations of the `f64` path.
+//! [`run_batch`] runs up to [`lanes_per_batch`] runs that share a time grid side by side
+//! in lanes ([`F64x8`], or a [`Pair`] of them on AVX-512) — with, per lane, the very
+//! operations of the `f64` path.
 
 use nalgebra::SVector;
 
@@ -18,10 +19,7 @@ use crate::controller::{ControlLaw, ControlRates, Ftsmc, Measurement, Pid};
 use crate::error::Error;
 use crate::friction::{FrictionLaw, Karnopp, SignFriction};
 use crate::integrator::{bs3_step_with_k1, OdeSystem};
-use crate::lanes::{per_lane, F64x8, Real};
-
-/// The lanes a batch runs in.
-pub type BatchLanes = F64x8;
+use crate::lanes::{per_lane, Pair, F64x8, Real};
 use crate::grid::TimeGrid;
 use crate::math::{pow_kernel, sin};
 use crate::metrics::{Metrics, MetricsLanes};
@@ -325,11 +323,12 @@ impl BatchKey {
     }
 }
 
-/// Run up to eight checked runs that share a [`BatchKey`] side by side, for their metrics,
-/// looking sines and cosines up in `grid` (built from any of them) when given.
+/// Run up to [`lanes_per_batch`] checked runs that share a [`BatchKey`] side by side, for
+/// their metrics, looking sines and cosines up in `grid` (built from any of them) when given.
 ///
 /// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
-/// Panics if the runs do not share a key or there are more than eight (callers group them).
+/// Panics if the runs do not share a key or there are more than `lanes_per_batch`
+/// (callers group them).
 pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>], grid: Option<&TimeGrid>) -> Result<Vec<(Metrics, Status)>, Error> {
     run_batch_at(simd_level(), ps, controller, noise, grid, None)
 }
@@ -359,7 +358,7 @@ pub fn run_batch_at(
     stop: Option<&std::sync::atomic::AtomicBool>,
 ) -> Result<Vec<(Metrics, Status)>, Error> {
     let level = capped(level);
-    assert!(!ps.is_empty() && ps.len() <= BatchLanes::LANES && ps.len() == noise.len());
+    assert!(!ps.is_empty() && ps.len() <= lanes_per_batch(level) && ps.len() == noise.len());
     let key = BatchKey::of(&ps[0], controller);
     assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
     let mut sources = Vec::with_capacity(ps.len());
@@ -377,13 +376,27 @@ pub fn run_batch_at(
         SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Portable => {}
     }
-    Ok(dispatch::<BatchLanes, StopFlag<'_>>(ps, controller, sources, &mut recorders, grid))
+    Ok(dispatch::<F64x8, StopFlag<'_>>(ps, controller, sources, &mut recorders, grid))
 }
+
+/// How many runs a batch holds at `level` (capped to this CPU): sixteen on AVX-512, as
+/// two halves of eight whose dependency chains the core overlaps ([`Pair`]); eight
+/// elsewhere, where two halves need more registers than there are and run slower.
+/// Only the speed depends on it: each run's numbers are those it gets alone.
+pub fn lanes_per_batch(level: SimdLevel) -> usize {
+    match capped(level) {
+        SimdLevel::Avx512 => Pair::<F64x8>::LANES,
+        SimdLevel::Avx2 | SimdLevel::Portable => F64x8::LANES,
+    }
+}
+
+/// The most runs a batch holds at any level ([`lanes_per_batch`]).
+pub const MAX_LANES_PER_BATCH: usize = 16;
 
 /// The widest instruction set the batch path uses on this CPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SimdLevel {
-    /// AVX-512 F/DQ/VL: one register holds a batch's eight lanes.
+    /// AVX-512 F/DQ/VL: one register holds eight lanes, a batch is two of them.
     Avx512,
     /// AVX2 and FMA: two registers per eight lanes.
     Avx2,
@@ -422,8 +435,8 @@ pub fn simd_level() -> SimdLevel {
     })
 }
 
-/// [`dispatch`] on the batch lanes compiled for AVX-512 (one register holds the eight
-/// lanes). Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
+/// [`dispatch`] on two halves of eight lanes compiled for AVX-512 (one register holds
+/// eight). Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
 unsafe fn dispatch_avx512<Rec: Recorder>(
@@ -433,10 +446,10 @@ unsafe fn dispatch_avx512<Rec: Recorder>(
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<BatchLanes, Rec>(ps, controller, sources, recorders, grid)
+    dispatch::<Pair<F64x8>, Rec>(ps, controller, sources, recorders, grid)
 }
 
-/// [`dispatch`] on the batch lanes compiled for AVX2 and FMA. The IEEE operations per
+/// [`dispatch`] on eight lanes compiled for AVX2 and FMA. The IEEE operations per
 /// lane are the same as on any other path (Rust never fuses a multiply and an add by
 /// itself; the one explicit fused multiply-add, in the pow kernel, rounds once on every
 /// path), so the numbers are too; only the instructions that carry them are wider.
@@ -449,7 +462,7 @@ unsafe fn dispatch_avx2<Rec: Recorder>(
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<BatchLanes, Rec>(ps, controller, sources, recorders, grid)
+    dispatch::<F64x8, Rec>(ps, controller, sources, recorders, grid)
 }
 
 #[inline(always)]

@@ -1,9 +1,9 @@
 //! A batch gives every run the numbers it gets alone, at every SIMD level this
-//! CPU has (AVX-512, AVX2, portable), with full and partial batches and with
-//! lanes that diverge part way, a lane without noise, and the noise draw a sweep
+//! CPU has (AVX-512, AVX2, portable), with full and partial batches (on AVX-512 a
+//! batch is two halves of eight lanes) and with lanes that diverge part way, a lane without noise, and the noise draw a sweep
 //! shares between the controllers it compares.
 
-use ftsmc_core::simulate::{run_batch_at, run_with, NoiseInput, SimdLevel};
+use ftsmc_core::simulate::{lanes_per_batch, run_batch_at, run_with, NoiseInput, SimdLevel};
 use ftsmc_core::{ControllerKind, PaperRun, Params, Value};
 
 fn runs(n: usize, friction: &str) -> Vec<Params> {
@@ -15,12 +15,12 @@ fn runs(n: usize, friction: &str) -> Vec<Params> {
             p.m_c = 0.6 + 0.1 * i as f64;
             p.chi = 0.5 + 1.5 * i as f64;
             p.set("friction", Value::Choice(friction.into())).unwrap();
-            if i == 2 {
+            if i % 8 == 2 {
                 p.chi = 1e7; // diverges: |x1| passes x1_max, or the state stops being finite
                 p.s_min = 1e-12;
             }
-            if i == 3 {
-                p.noise_amp = 0.0; // a lane without noise among seeded ones
+            if i == 3 || i == 9 {
+                p.noise_amp = 0.0; // a lane without noise among seeded ones, in each half of a batch
             }
             p
         })
@@ -36,13 +36,18 @@ fn every_level_gives_each_run_its_numbers_alone() {
     let mut diverged = 0;
     for controller in [ControllerKind::Ftsmc, ControllerKind::Pid] {
         for friction in ["karnopp", "sign"] {
-            for n in [8usize, 5] {
+            for n in [16usize, 11, 5] {
                 let ps = runs(n, friction);
                 let noise: Vec<NoiseInput<'_>> = (0..n as u64).map(|i| NoiseInput::Seeded { seed: 9, run: i }).collect();
                 let alone: Vec<_> = ps.iter().zip(&noise).map(|(p, z)| run_with(p, controller, *z, &mut ()).unwrap()).collect();
                 diverged += alone.iter().filter(|(_, s)| *s != ftsmc_core::Status::Completed).count();
                 for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
-                    let batch = run_batch_at(level, &ps, controller, &noise, None, None).unwrap();
+                    // Batches as wide as the level runs them (16 on AVX-512, else 8).
+                    let width = lanes_per_batch(level);
+                    let batched = |noise: &[NoiseInput<'_>]| -> Vec<_> {
+                        ps.chunks(width).zip(noise.chunks(width)).flat_map(|(ps, noise)| run_batch_at(level, ps, controller, noise, None, None).unwrap()).collect()
+                    };
+                    let batch = batched(&noise);
                     for (i, ((mb, sb), (ma, sa))) in batch.iter().zip(&alone).enumerate() {
                         assert_eq!(sb, sa, "{level:?} {controller:?} {friction} run {i}: status");
                         assert_eq!(bits(mb), bits(ma), "{level:?} {controller:?} {friction} run {i}: metrics");
@@ -51,7 +56,7 @@ fn every_level_gives_each_run_its_numbers_alone() {
                     let keys: Vec<u64> = (0..n as u64).collect();
                     let normals = ftsmc_core::noise::standard_normals(9, &keys, ps[0].n_noise_samples(), level);
                     let shared: Vec<NoiseInput<'_>> = normals.iter().map(|v| NoiseInput::Normals(v)).collect();
-                    let batch = run_batch_at(level, &ps, controller, &shared, None, None).unwrap();
+                    let batch = batched(&shared);
                     for (i, ((mb, sb), (ma, sa))) in batch.iter().zip(&alone).enumerate() {
                         assert_eq!(sb, sa, "{level:?} {controller:?} {friction} run {i}: status, shared noise");
                         assert_eq!(bits(mb), bits(ma), "{level:?} {controller:?} {friction} run {i}: metrics, shared noise");

@@ -131,10 +131,10 @@ impl<'a> NoiseSource<'a> {
 
 /// The first `n` standard normal samples of the seeded stream of each of `runs` under
 /// `seed`, one `Vec` per run: what [`NoiseSource::seeded`] draws, before its scaling.
-/// The lanes are drawn eight at a time, as a batch draws them, at `level`.
+/// The lanes are drawn [`MAX_LANES`] at a time, as a batch draws them, at `level`.
 pub fn standard_normals(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> Vec<Vec<[f64; 2]>> {
     let mut out: Vec<Vec<[f64; 2]>> = runs.iter().map(|_| Vec::with_capacity(n)).collect();
-    for (lanes_runs, lanes_out) in runs.chunks(8).zip(out.chunks_mut(8)) {
+    for (lanes_runs, lanes_out) in runs.chunks(MAX_LANES).zip(out.chunks_mut(MAX_LANES)) {
         let mut lanes = NoiseLanes::new(lanes_runs.iter().map(|&run| NoiseSource::Seeded { scale: 1.0, seed, run }).collect(), level);
         let mut drawn = vec![[0.0; 2]; lanes_runs.len()];
         for k in 0..n {
@@ -147,12 +147,20 @@ pub fn standard_normals(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> 
     out
 }
 
-/// The measurement noise of a batch of up to eight runs, drawn sample by sample.
+/// Most lanes a [`NoiseLanes`] holds: those of a batch.
+pub const MAX_LANES: usize = crate::simulate::MAX_LANES_PER_BATCH;
+
+/// Lanes one [`chacha8::ChaCha8Streams`] serves (two streams each).
+#[cfg(target_arch = "x86_64")]
+const LANES_PER_STREAMS: usize = chacha8::STREAMS / 2;
+
+/// The measurement noise of a batch of up to [`MAX_LANES`] runs, drawn sample by sample.
 ///
-/// On AVX-512, a batch of more than one run draws from one [`chacha8::ChaCha8Streams`]
-/// (lane `i`'s position and velocity channels are its streams `2i` and `2i + 1`), every
-/// stream's next normal number at once. Elsewhere each seeded lane has its own two
-/// [`NormalStream`]s. Either way each run gets the very numbers it gets alone.
+/// On AVX-512, a batch of more than one run draws from [`chacha8::ChaCha8Streams`], one
+/// per eight lanes (lane `i`'s position and velocity channels are streams `2i` and
+/// `2i + 1` of its group), every stream's next normal number at once. Elsewhere each
+/// seeded lane has its own two [`NormalStream`]s. Either way each run gets the very
+/// numbers it gets alone.
 #[derive(Debug)]
 pub struct NoiseLanes<'a> {
     sources: Vec<NoiseSource<'a>>,
@@ -170,16 +178,16 @@ enum Draw {
     Nothing,
     /// Each seeded lane's own streams.
     PerLane(Vec<Option<[NormalStream; 2]>>),
-    /// All sixteen streams side by side (AVX-512).
+    /// Sixteen streams side by side per eight lanes (AVX-512).
     #[cfg(target_arch = "x86_64")]
-    AllAtOnce(chacha8::ChaCha8Streams),
+    AllAtOnce(Vec<chacha8::ChaCha8Streams>),
 }
 
 impl<'a> NoiseLanes<'a> {
-    /// The lanes of `sources` (at most eight); `level` is the batch's, and chooses how the
-    /// numbers are computed, not which.
+    /// The lanes of `sources` (at most [`MAX_LANES`]); `level` is the batch's, and chooses
+    /// how the numbers are computed, not which.
     pub fn new(sources: Vec<NoiseSource<'a>>, level: SimdLevel) -> Self {
-        assert!(sources.len() <= 8, "at most eight lanes");
+        assert!(sources.len() <= MAX_LANES, "at most {MAX_LANES} lanes");
         let scale = sources.iter().map(|s| if let NoiseSource::Seeded { scale, .. } = s { *scale } else { 0.0 }).collect();
         let seeded = |s: &NoiseSource| matches!(s, NoiseSource::Seeded { .. });
         let unseeded = (0..sources.len()).filter(|&i| !seeded(&sources[i])).collect();
@@ -201,18 +209,22 @@ impl<'a> NoiseLanes<'a> {
         NoiseLanes { sources, draw, scale, unseeded }
     }
 
-    /// The sixteen-stream draw, if the level is AVX-512 and there is more than one lane.
+    /// The sixteen-stream draws, if the level is AVX-512 and there is more than one lane.
     fn all_at_once(sources: &[NoiseSource<'a>], level: SimdLevel) -> Option<Draw> {
         #[cfg(target_arch = "x86_64")]
         if level == SimdLevel::Avx512 && sources.len() > 1 {
-            let mut streams = chacha8::ChaCha8Streams::new()?;
-            for (i, source) in sources.iter().enumerate() {
-                if let NoiseSource::Seeded { seed, run, .. } = *source {
-                    streams.set(2 * i, key(seed, run, TAG_NOISE), CHANNEL_POSITION);
-                    streams.set(2 * i + 1, key(seed, run, TAG_NOISE), CHANNEL_VELOCITY);
+            let mut groups = Vec::new();
+            for group in sources.chunks(LANES_PER_STREAMS) {
+                let mut streams = chacha8::ChaCha8Streams::new()?;
+                for (i, source) in group.iter().enumerate() {
+                    if let NoiseSource::Seeded { seed, run, .. } = *source {
+                        streams.set(2 * i, key(seed, run, TAG_NOISE), CHANNEL_POSITION);
+                        streams.set(2 * i + 1, key(seed, run, TAG_NOISE), CHANNEL_VELOCITY);
+                    }
                 }
+                groups.push(streams);
             }
-            return Some(Draw::AllAtOnce(streams));
+            return Some(Draw::AllAtOnce(groups));
         }
         let _ = (sources, level);
         None
@@ -237,10 +249,13 @@ impl<'a> NoiseLanes<'a> {
                 }
             }
             #[cfg(target_arch = "x86_64")]
-            Draw::AllAtOnce(streams) => {
-                let normals = streams.next_normals();
-                for (i, (sample, scale)) in out.iter_mut().zip(&self.scale).enumerate() {
-                    *sample = [scale * normals[2 * i], scale * normals[2 * i + 1]];
+            Draw::AllAtOnce(groups) => {
+                let lanes = out.chunks_mut(LANES_PER_STREAMS).zip(self.scale.chunks(LANES_PER_STREAMS));
+                for (streams, (out, scale)) in groups.iter_mut().zip(lanes) {
+                    let normals = streams.next_normals();
+                    for (i, (sample, scale)) in out.iter_mut().zip(scale).enumerate() {
+                        *sample = [scale * normals[2 * i], scale * normals[2 * i + 1]];
+                    }
                 }
             }
         }
@@ -291,28 +306,28 @@ mod tests {
     }
 
     /// A batch's lanes, seeded, off and given side by side, draw what each run's own
-    /// streams draw, at every SIMD level.
+    /// streams draw, at every SIMD level, in both groups of eight lanes (the second partial).
     #[test]
     fn batch_lanes_draw_each_runs_own_numbers() {
         let given: Vec<[f64; 2]> = (0..3000).map(|k| [k as f64, -(k as f64)]).collect();
         for level in [SimdLevel::Avx512, SimdLevel::Portable] {
-            let sources: Vec<NoiseSource> = (0..8u64)
+            let sources: Vec<NoiseSource> = (0..13u64)
                 .map(|i| match i {
-                    3 => NoiseSource::Off,
-                    5 => NoiseSource::Given(&given),
+                    3 | 10 => NoiseSource::Off,
+                    5 | 12 => NoiseSource::Given(&given),
                     _ => NoiseSource::seeded(11, 100 + i, 0.001 * (i + 1) as f64 * 0.2f64.sqrt()),
                 })
                 .collect();
             let mut lanes = NoiseLanes::new(sources.clone(), crate::simulate::capped(level));
             #[cfg(target_arch = "x86_64")]
             assert_eq!(matches!(lanes.draw, Draw::AllAtOnce(_)), crate::simulate::capped(level) == SimdLevel::Avx512);
-            let mut alone: Vec<Option<[NormalStream; 2]>> = (0..8u64)
+            let mut alone: Vec<Option<[NormalStream; 2]>> = (0..13u64)
                 .map(|i| matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c))))
                 .collect();
-            let mut drawn = [[0.0; 2]; 8];
+            let mut drawn = [[0.0; 2]; 13];
             for k in 0..3000 {
                 lanes.next_samples(k, &mut drawn);
-                for i in 0..8 {
+                for i in 0..13 {
                     let want = match (&sources[i], &mut alone[i]) {
                         (NoiseSource::Seeded { scale, .. }, Some([p, v])) => [scale * p.next_normal(), scale * v.next_normal()],
                         (NoiseSource::Given(g), _) => g[k],

@@ -25,9 +25,8 @@ use crate::error::Error;
 use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
 use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
-use crate::lanes::Real;
 use crate::noise::standard_normals;
-use crate::simulate::{run_batch_at, run_with, simd_level, BatchKey, BatchLanes, NoiseInput, Status};
+use crate::simulate::{lanes_per_batch, run_batch_at, run_with, simd_level, BatchKey, NoiseInput, Status};
 
 /// Largest number of runs a sweep may have.
 pub const MAX_RUNS: u64 = 1 << 40;
@@ -36,10 +35,10 @@ pub const MAX_RUNS: u64 = 1 << 40;
 /// 75 MB at most); longer runs compute their sines and cosines on the spot.
 pub const GRID_MAX_STEPS: usize = 1 << 20;
 
-/// The largest noise draw a task of batches shares (bytes): 4 MiB, 32,768 samples of a
-/// batch of eight, i.e. runs up to 327 s at the default `noise_period`. Longer runs
+/// The largest noise draw a task of batches shares (bytes): 8 MiB, 32,768 samples of a
+/// batch of sixteen, i.e. runs up to 327 s at the default `noise_period`. Longer runs
 /// draw their noise as they go, once per controller (the same numbers).
-pub const NOISE_SHARE_MAX_BYTES: usize = 4 << 20;
+pub const NOISE_SHARE_MAX_BYTES: usize = 8 << 20;
 
 /// A value in a spec: a number or a choice's name.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -532,7 +531,7 @@ impl Sweep {
 
     /// Runs `start..end` in parallel on `pool`, rows in index order.
     ///
-    /// Runs that share a [`BatchKey`] go `BatchLanes::LANES` at a time through the lanes of one
+    /// Runs that share a [`BatchKey`] go [`lanes_per_batch`] at a time through the lanes of one
     /// batch ([`crate::simulate::run_batch`]), controllers compared at the same points sharing one noise draw; a row is bit-identical to [`Sweep::run`] of its index.
     /// A panic in any worker is caught and returned with the index of the run it hit.
     pub fn run_range(&self, start: u64, end: u64, pool: &rayon::ThreadPool) -> Result<Vec<Row>, RunPanic> {
@@ -549,7 +548,8 @@ impl Sweep {
                 .into_par_iter()
                 .map(|i| catch_unwind(AssertUnwindSafe(|| (i, self.config(i)))).map_err(|p| RunPanic { index: i, message: panic_message(p) }))
                 .collect::<Result<_, _>>()?;
-            // Group by batch key, in index order within a group, one batch per `BatchLanes::LANES` runs.
+            // Group by batch key, in index order within a group, one batch per `lanes` runs.
+            let lanes = lanes_per_batch(simd_level());
             let mut groups: BTreeMap<BatchKey, Vec<usize>> = BTreeMap::new();
             for (k, (_, c)) in configs.iter().enumerate() {
                 groups.entry(BatchKey::of(&c.params, c.controller)).or_default().push(k);
@@ -563,10 +563,10 @@ impl Sweep {
             }
             let grids: BTreeMap<BatchKey, TimeGrid> = by_grid
                 .par_iter()
-                .filter(|(_, members)| members.len() > BatchLanes::LANES && configs[members[0]].1.params.n_steps() <= GRID_MAX_STEPS)
+                .filter(|(_, members)| members.len() > lanes && configs[members[0]].1.params.n_steps() <= GRID_MAX_STEPS)
                 .map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params)))
                 .collect();
-            let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(BatchLanes::LANES).map(move |b| (key, b))).collect();
+            let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(lanes).map(move |b| (key, b))).collect();
             // The batches of the controllers compared at the same sample points (the same key
             // but for the controller, the same noise keys lane by lane) draw the same noise:
             // one task draws it once for all of them.
