@@ -1,5 +1,7 @@
-//! Throughput of the measurement-noise draw: one run's stream, and a batch's sixteen
-//! streams at each SIMD level (`cargo run --release -p ftsmc-core --example noise_speed`).
+//! Throughput of the measurement-noise draw: one run's stream, a batch's sixteen
+//! streams at each SIMD level, and the draw a sweep shares between its controllers
+//! (`standard_normals`, then read back scaled by a batch)
+//! (`cargo run --release -p ftsmc-core --example noise_speed`).
 use ftsmc_core::noise::{NoiseLanes, NoiseSource, NormalStream};
 use ftsmc_core::simulate::SimdLevel;
 
@@ -22,4 +24,28 @@ fn main() {
         }
         println!("eight lanes at {level:?}: {:.2} ns per normal", t0.elapsed().as_secs_f64() / n as f64 * 1e9);
     }
+    // The shared draw of a sweep's task: 16 runs of 4,001 samples, then one batch reading it back.
+    let level = ftsmc_core::simulate::simd_level();
+    let runs: Vec<u64> = (0..16).collect();
+    let samples = 4001;
+    let tasks = (n / (32 * samples)).max(1);
+    let t0 = std::time::Instant::now();
+    let mut normals = Vec::new();
+    for _ in 0..tasks {
+        normals = ftsmc_core::noise::standard_normals(1, &runs, samples, level);
+        std::hint::black_box(&normals);
+    }
+    let drawn_s = t0.elapsed().as_secs_f64();
+    let t0 = std::time::Instant::now();
+    for _ in 0..tasks {
+        let mut lanes = NoiseLanes::new(normals.iter().map(|v| NoiseSource::scaled(v, 0.001 * 0.2f64.sqrt())).collect(), level);
+        let mut drawn = [[0.0; 2]; 16];
+        for k in 0..samples {
+            lanes.next_samples(k, &mut drawn);
+            std::hint::black_box(&drawn);
+        }
+    }
+    let read_s = t0.elapsed().as_secs_f64();
+    let per = (tasks * 32 * samples) as f64;
+    println!("shared draw at {level:?}: {:.2} ns per normal drawn, {:.2} ns per normal read back scaled", drawn_s / per * 1e9, read_s / per * 1e9);
 }

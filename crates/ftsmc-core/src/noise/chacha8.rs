@@ -3,8 +3,8 @@
 //! with 8 rounds, RFC 8439's quarter round, 64-bit block counter in words 12–13, 64-bit
 //! stream in words 14–15).
 //!
-//! A batch of eight runs draws its measurement noise (two channels each) from one of
-//! these: each refill computes one block of every stream at once, one register per state
+//! Each eight runs of a batch draw their measurement noise (two channels each) from one
+//! of these: each refill computes one block of every stream at once, one register per state
 //! word, where `ChaCha8Rng` computes blocks stream after stream. Each stream keeps its own
 //! ring of drawn words and its own block counter, so a stream's sequence does not depend
 //! on how fast the others are read. Without AVX-512 the batch draws from one
