@@ -372,7 +372,9 @@ pub fn run_batch_at(
     #[cfg(target_arch = "x86_64")]
     match level {
         // SAFETY: `simd_level` found the CPU supports the features each path is compiled for.
-        SimdLevel::Avx512 => return Ok(unsafe { dispatch_avx512(ps, controller, sources, &mut recorders, grid) }),
+        // Up to eight runs fill one half: the other would compute copies of the last run.
+        SimdLevel::Avx512 if ps.len() <= F64x8::LANES => return Ok(unsafe { dispatch_avx512::<F64x8, _>(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Avx512 => return Ok(unsafe { dispatch_avx512::<Pair<F64x8>, _>(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Portable => {}
     }
@@ -435,18 +437,19 @@ pub fn simd_level() -> SimdLevel {
     })
 }
 
-/// [`dispatch`] on two halves of eight lanes compiled for AVX-512 (one register holds
-/// eight). Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
+/// [`dispatch`] on lanes `T` compiled for AVX-512 (one register holds eight): two halves
+/// of eight ([`Pair`]), or eight for a batch that would leave the second half empty.
+/// Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
-unsafe fn dispatch_avx512<Rec: Recorder>(
+unsafe fn dispatch_avx512<T: Real, Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
     sources: NoiseLanes<'_>,
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<Pair<F64x8>, Rec>(ps, controller, sources, recorders, grid)
+    dispatch::<T, Rec>(ps, controller, sources, recorders, grid)
 }
 
 /// [`dispatch`] on eight lanes compiled for AVX2 and FMA. The IEEE operations per

@@ -1,6 +1,7 @@
 //! A batch gives every run the numbers it gets alone, at every SIMD level this
 //! CPU has (AVX-512, AVX2, portable), with full and partial batches (on AVX-512 a
-//! batch is two halves of eight lanes) and with lanes that diverge part way, a lane without noise, and the noise draw a sweep
+//! batch is two halves of eight lanes, or one for up to eight runs) and with lanes that
+//! diverge part way, a lane without noise, and the noise draw a sweep
 //! shares between the controllers it compares.
 
 use ftsmc_core::simulate::{lanes_per_batch, run_batch_at, run_with, NoiseInput, SimdLevel};
