@@ -393,7 +393,7 @@ pub fn lanes_per_batch(level: SimdLevel) -> usize {
 }
 
 /// The most runs a batch holds at any level ([`lanes_per_batch`]).
-pub const MAX_LANES_PER_BATCH: usize = 16;
+pub const MAX_LANES_PER_BATCH: usize = <Pair<F64x8> as Real>::LANES;
 
 /// The widest instruction set the batch path uses on this CPU.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
