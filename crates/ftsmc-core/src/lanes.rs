@@ -327,7 +327,7 @@ impl<const N: usize> Real for Lanes<N> {
 /// FTSMC, three evaluations per step), so a core running one batch mostly waits. Two
 /// halves give it two independent chains to overlap, while each half keeps the
 /// registers and code of a single batch (a plain `Lanes<16>` ran twice as slow per run:
-/// the compiler leaves its array code out of registers).
+/// the compiler leaves its `core::array::from_fn` as a call at sixteen lanes).
 /// Per lane, the operations are those of the half, so the numbers are too.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pair<T>(pub T, pub T);
