@@ -341,6 +341,12 @@ impl SweepEngine {
         Ok(SweepEngine::new(sweep))
     }
 
+    /// The spec in canonical form (JSON text): what a sweep's output store is keyed by.
+    #[getter]
+    fn canonical_json(&self) -> String {
+        self.sweep.canonical_json()
+    }
+
     /// Number of runs.
     #[getter]
     fn n_runs(&self) -> u64 {
@@ -497,5 +503,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(s_band, m)?)?;
     m.add_class::<SweepEngine>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("ENGINE_VERSION", ftsmc_core::ENGINE_VERSION)?;
+    m.add("NOISE_STREAM", ftsmc_core::noise::NOISE_STREAM)?;
     Ok(())
 }

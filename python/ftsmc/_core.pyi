@@ -6,6 +6,8 @@ import numpy as np
 import numpy.typing as npt
 
 __version__: str
+ENGINE_VERSION: str
+NOISE_STREAM: str
 
 class ParameterError(ValueError):
     parameter: str
@@ -39,6 +41,8 @@ class SweepEngine:
     def from_json(text: str) -> "SweepEngine": ...
     @staticmethod
     def from_toml(text: str) -> "SweepEngine": ...
+    @property
+    def canonical_json(self) -> str: ...
     @property
     def n_runs(self) -> int: ...
     @property

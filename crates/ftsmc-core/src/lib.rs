@@ -35,6 +35,10 @@ pub mod simulate;
 pub mod sweep;
 pub mod theory;
 
+/// The engine's version: the numbers a (spec, run index) gives may change only with it
+/// (and with [`noise::NOISE_STREAM`] for the noise).
+pub const ENGINE_VERSION: &str = env!("CARGO_PKG_VERSION");
+
 pub use error::Error;
 pub use metrics::{ErrorWindow, Metrics};
 pub use params::{ControllerKind, PaperRun, Params, Value, VOCABULARY};

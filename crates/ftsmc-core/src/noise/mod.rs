@@ -15,6 +15,11 @@ use rand_core::{Rng, SeedableRng};
 
 use crate::simulate::SimdLevel;
 
+/// The version of the noise stream's definition (ChaCha8 keys, channels, the 128-layer
+/// ziggurat): any change to the realisations a (seed, run) gets is a new version, and a
+/// resumed sweep refuses parts drawn under another one.
+pub const NOISE_STREAM: &str = "chacha8-zig128-v1";
+
 /// Channel of the noise stream on the position measurement.
 pub const CHANNEL_POSITION: u64 = 0;
 /// Channel of the noise stream on the velocity measurement.

@@ -19,7 +19,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::AtomicBool;
 
 use rayon::prelude::*;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::error::Error;
 use crate::grid::TimeGrid;
@@ -41,7 +41,7 @@ pub const GRID_MAX_STEPS: usize = 1 << 20;
 pub const NOISE_SHARE_MAX_BYTES: usize = 8 << 20;
 
 /// A value in a spec: a number or a choice's name.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(untagged)]
 pub enum SpecValue {
     /// A number.
@@ -60,26 +60,34 @@ impl SpecValue {
 }
 
 /// One axis as written in a spec: its parameter and exactly one kind.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct AxisSpec {
     /// The parameter, by its vocabulary name.
     pub name: String,
     /// Grid: the listed values (numbers, or option names of a choice).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub values: Option<Vec<SpecValue>>,
     /// Grid: `[start, stop, num]`, evenly spaced, both ends included.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub linspace: Option<(f64, f64, f64)>,
     /// Grid: `[start, stop, num]`, geometrically spaced, both ends included (start, stop > 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub logspace: Option<(f64, f64, f64)>,
     /// Random: uniform on `[low, high)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub uniform: Option<(f64, f64)>,
     /// Random: log-uniform on `[low, high)` (low > 0).
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub loguniform: Option<(f64, f64)>,
     /// Random: normal `[mean, std, low, high]`, truncated to `[low, high]`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub normal: Option<(f64, f64, f64, f64)>,
     /// Low-discrepancy: one dimension of a Latin hypercube over `[low, high)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub lhs: Option<(f64, f64)>,
     /// Low-discrepancy: one dimension of an Owen-scrambled Sobol sequence over `[low, high)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub sobol: Option<(f64, f64)>,
 }
 
@@ -94,7 +102,7 @@ fn one() -> u64 {
 }
 
 /// A sweep as written in TOML or given as a dict (see the README's "Sweeps").
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct SweepSpec {
     /// The paper run the base configuration starts from.
@@ -459,6 +467,16 @@ impl Sweep {
             return Err(spec_error("samples", format!("the sweep has {n_runs} runs; at most 2^40 = {MAX_RUNS}")));
         }
         Ok(Sweep { spec, base, names, axes, controllers, grid_size, draws, n_points, n_runs, panic_at: None })
+    }
+
+    /// The spec in canonical form, as JSON: every default filled in (`samples` is the
+    /// number of draws, 1 without random axes), numbers as shortest round-trip floats and
+    /// `set` in name order, so that a dict, its TOML and any spelling of the same numbers
+    /// (`1`, `1.0`) or of a default give the same text. A sweep's output store is keyed by it.
+    pub fn canonical_json(&self) -> String {
+        let mut spec = self.spec.clone();
+        spec.samples = Some(self.draws);
+        serde_json::to_string(&spec).expect("a spec of numbers and strings serialises")
     }
 
     /// The value of axis `a` at grid cell `g` (row-major) and draw `n`.
