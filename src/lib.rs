@@ -11,29 +11,48 @@ use ftsmc_core::sweep::{Axis, AxisValue, RunStatus, Sweep};
 use ftsmc_core::simulate::{Recorder, Sample};
 use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, PaperRun, Params, Simulation, Status, Trajectory, Value, VOCABULARY};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
 
-pyo3::create_exception!(ftsmc, ParameterError, PyValueError, "A parameter outside its allowed range, of the wrong type, or unknown.");
-pyo3::create_exception!(ftsmc, SimulationError, PyRuntimeError, "A run that failed inside the engine (an internal error, never bad input).");
-
-/// Turn a core error into `ParameterError` carrying `.parameter`, `.value` and `.allowed`.
+/// Turn a core error into the `ftsmc._errors` class of its kind, carrying `.parameter`,
+/// `.value`, `.allowed` (and `.suggestions`, `.line`, `.col` where they apply).
 fn parameter_error(py: Python<'_>, e: Error) -> PyErr {
-    let err = ParameterError::new_err(e.to_string());
-    let exc = err.value(py);
-    let (value, allowed): (Py<PyAny>, String) = match &e {
-        Error::OutOfRange { value, allowed, .. } => (value.into_pyobject(py).unwrap().into_any().unbind(), allowed.clone()),
-        Error::UnknownChoice { value, allowed, .. } => (value.into_pyobject(py).unwrap().into_any().unbind(), allowed.clone()),
-        Error::WrongType { got, expected, .. } => (got.into_pyobject(py).unwrap().into_any().unbind(), expected.clone()),
-        Error::UnknownParameter { known, .. } => (py.None(), format!("one of {known}")),
-        Error::Noise { reason } => (py.None(), reason.clone()),
-        Error::Spec { reason, .. } => (py.None(), reason.clone()),
+    match build_parameter_error(py, &e) {
+        Ok(err) => err,
+        Err(import_failed) => import_failed,
+    }
+}
+
+fn build_parameter_error(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
+    let classes = py.import("ftsmc._errors")?.getattr("ERROR_CLASSES")?;
+    let class = classes.get_item(e.kind())?;
+    let (value, allowed): (Py<PyAny>, String) = match e {
+        Error::OutOfRange { value, allowed, .. } => (value.into_pyobject(py)?.into_any().unbind(), allowed.clone()),
+        Error::UnknownChoice { value, allowed, .. } => (value.into_pyobject(py)?.into_any().unbind(), allowed.clone()),
+        Error::WrongType { got, expected, .. } => (got.into_pyobject(py)?.into_any().unbind(), expected.clone()),
+        Error::UnknownParameter { name, known, .. } => (name.into_pyobject(py)?.into_any().unbind(), format!("one of {known}")),
+        Error::Noise { reason } | Error::Spec { reason, .. } | Error::Syntax { reason, .. } => (py.None(), reason.clone()),
     };
-    let _ = exc.setattr("parameter", e.parameter());
-    let _ = exc.setattr("value", value);
-    let _ = exc.setattr("allowed", allowed);
-    err
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("parameter", e.parameter())?;
+    kwargs.set_item("value", value)?;
+    kwargs.set_item("allowed", allowed)?;
+    match e {
+        Error::UnknownParameter { suggestions, .. } | Error::UnknownChoice { suggestions, .. } => kwargs.set_item("suggestions", suggestions)?,
+        Error::Syntax { line, col, .. } => {
+            kwargs.set_item("line", line)?;
+            kwargs.set_item("col", col)?;
+        }
+        _ => {}
+    }
+    let exc = class.call((e.to_string(),), Some(&kwargs))?;
+    Ok(PyErr::from_value(exc))
+}
+
+/// A `ftsmc._errors.SimulationError` with `message`.
+fn simulation_error(py: Python<'_>, message: String) -> PyErr {
+    let build = || -> PyResult<PyErr> { Ok(PyErr::from_value(py.import("ftsmc._errors")?.getattr("SimulationError")?.call1((message.clone(),))?)) };
+    build().unwrap_or_else(|e| e)
 }
 
 /// A Python value of the vocabulary: a str is a choice, an int or float a number; bool and the rest are refused.
@@ -84,13 +103,13 @@ fn params_dict<'py>(py: Python<'py>, p: &Params) -> PyResult<Bound<'py, PyDict>>
 }
 
 /// A caught panic as `SimulationError`, with where it happened.
-fn panic_error(panic: Box<dyn std::any::Any + Send>, context: &str) -> PyErr {
+fn panic_error(py: Python<'_>, panic: Box<dyn std::any::Any + Send>, context: &str) -> PyErr {
     let msg = panic
         .downcast_ref::<String>()
         .cloned()
         .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
         .unwrap_or_else(|| "unknown panic".into());
-    SimulationError::new_err(format!("internal error in the engine{context}: {msg}"))
+    simulation_error(py, format!("internal error in the engine{context}: {msg}"))
 }
 
 /// A trajectory that lets Ctrl-C end a long run: asked every few ten thousand
@@ -176,6 +195,13 @@ fn range_name(r: Range) -> &'static str {
     }
 }
 
+/// `closest_names(name, known) -> list[str]`: the known names closest to `name`, best first.
+#[pyfunction]
+fn closest_names(name: &str, known: Vec<String>) -> Vec<String> {
+    let known: Vec<&str> = known.iter().map(String::as_str).collect();
+    ftsmc_core::error::closest_names(name, &known)
+}
+
 /// `metric_names() -> list[str]`: the metrics' names, in order.
 #[pyfunction]
 fn metric_names() -> Vec<&'static str> {
@@ -222,7 +248,7 @@ fn simulate<'py>(
     let (metrics, status) = match outcome {
         Ok(Ok(done)) => done,
         Ok(Err(e)) => return Err(parameter_error(py, e)),
-        Err(panic) => return Err(panic_error(panic, "")),
+        Err(panic) => return Err(panic_error(py, panic, "")),
     };
     if let Some(interrupt) = recorder.interrupt {
         return Err(interrupt);
@@ -261,7 +287,7 @@ fn simulate<'py>(
             out.set_item("status", "diverged")?;
             out.set_item("t_diverged", t)?;
         }
-        Status::Stopped { t } => return Err(SimulationError::new_err(format!("the run stopped at t = {t} without an interrupt"))),
+        Status::Stopped { t } => return Err(simulation_error(py, format!("the run stopped at t = {t} without an interrupt"))),
     }
     out.set_item("params", params_dict(py, &p)?)?;
     out.set_item("ftsmc_rate", p.ftsmc_rate())?;
@@ -307,8 +333,8 @@ impl SweepEngine {
         SweepEngine { sweep, pool: Mutex::new(None) }
     }
 
-    fn pool(&self, threads: usize) -> PyResult<std::sync::Arc<rayon::ThreadPool>> {
-        let mut guard = self.pool.lock().map_err(|_| SimulationError::new_err("thread pool lock poisoned"))?;
+    fn pool(&self, py: Python<'_>, threads: usize) -> PyResult<std::sync::Arc<rayon::ThreadPool>> {
+        let mut guard = self.pool.lock().map_err(|_| simulation_error(py, "thread pool lock poisoned".into()))?;
         if let Some((n, pool)) = guard.as_ref() {
             if *n == threads {
                 return Ok(pool.clone());
@@ -318,7 +344,7 @@ impl SweepEngine {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
-                .map_err(|e| SimulationError::new_err(format!("cannot start {threads} threads: {e}")))?,
+                .map_err(|e| simulation_error(py, format!("cannot start {threads} threads: {e}")))?,
         );
         *guard = Some((threads, pool.clone()));
         Ok(pool)
@@ -407,7 +433,7 @@ impl SweepEngine {
         if threads == 0 {
             return Err(parameter_error(py, Error::out_of_range("threads", 0.0, "an integer >= 1")));
         }
-        let pool = self.pool(threads)?;
+        let pool = self.pool(py, threads)?;
         let sweep = &self.sweep;
         // The runs go on a helper thread; this (the interpreter's) thread wakes every 50 ms
         // to run the signal handlers, and on Ctrl-C stops the runs under way and raises.
@@ -437,9 +463,9 @@ impl SweepEngine {
             return Err(interrupt);
         }
         let rows = outcome
-            .map_err(|p| panic_error(p, &format!(" (runs {start}..{end})")))?
+            .map_err(|p| panic_error(py, p, &format!(" (runs {start}..{end})")))?
             .map_err(|e| {
-                let err = SimulationError::new_err(e.to_string());
+                let err = simulation_error(py, e.to_string());
                 let _ = err.value(py).setattr("run_index", e.index);
                 err
             })?;
@@ -490,13 +516,12 @@ impl SweepEngine {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add("ParameterError", m.py().get_type::<ParameterError>())?;
-    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(resolve_params, m)?)?;
     m.add_function(wrap_pyfunction!(noise_samples, m)?)?;
     m.add_function(wrap_pyfunction!(vocabulary, m)?)?;
     m.add_function(wrap_pyfunction!(metric_names, m)?)?;
+    m.add_function(wrap_pyfunction!(closest_names, m)?)?;
     m.add_function(wrap_pyfunction!(t_sigma, m)?)?;
     m.add_function(wrap_pyfunction!(t_s, m)?)?;
     m.add_function(wrap_pyfunction!(sigma_band, m)?)?;

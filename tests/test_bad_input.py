@@ -162,6 +162,9 @@ def names_in(spec) -> set[str]:
     """The names a spec dict gives: its override keys and axis names (unknown ones included)."""
     names: set[str] = set()
     if isinstance(spec, dict):
+        names |= {str(k) for k in spec}  # an unknown field is named itself
+        if isinstance(spec.get("axes"), list):
+            names |= {str(k) for a in spec["axes"] if isinstance(a, dict) for k in a}
         if isinstance(spec.get("set"), dict):
             names |= {str(k) for k in spec["set"]}
         if isinstance(spec.get("axes"), list):

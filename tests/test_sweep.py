@@ -201,7 +201,7 @@ def test_bad_specs_name_the_field():
         ({"controllers": ["lqr"]}, "controllers"),
         ({"run": "nope"}, "run"),
         ({"set": {"chi": -1.0}}, "chi"),
-        ({"bogus": 1}, "spec"),
+        ({"bogus": 1}, "bogus"),  # an unknown field is named itself (UnknownNameError)
         ({"axes": [{"name": "friction", "uniform": [0, 1]}], "samples": 2}, "axes[0] (friction)"),
         ({"axes": [{"name": "m_c", "values": [1.0, "x"]}]}, "m_c"),
         ({"set": {"chi": float("nan")}}, "spec"),

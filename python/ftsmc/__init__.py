@@ -10,7 +10,16 @@ user-facing API, the CLI (``ftsmc --help``) and the plots.
 True
 """
 
-from ftsmc._errors import ParameterError, SimulationError
+from ftsmc._errors import (
+    InvalidSpecError,
+    OutOfRangeError,
+    ParameterError,
+    SimulationError,
+    SpecSyntaxError,
+    UnknownNameError,
+    UnreadableFileError,
+    WrongTypeError,
+)
 from ftsmc.simulation import (
     CONTROLLERS,
     CSV_COLUMNS,
@@ -31,10 +40,16 @@ __all__ = [
     "CSV_COLUMNS",
     "PAPER_RUNS",
     "ChiRequirement",
+    "InvalidSpecError",
+    "OutOfRangeError",
     "ParameterError",
     "SimulationError",
     "SimulationResult",
+    "SpecSyntaxError",
     "SweepSpec",
+    "UnknownNameError",
+    "UnreadableFileError",
+    "WrongTypeError",
     "__version__",
     "chi_requirement",
     "finite_time_bounds",

@@ -1,14 +1,141 @@
-"""The exceptions ftsmc raises (defined in the Rust binding, re-exported here)."""
+"""The exceptions ftsmc raises, one class per kind of error.
 
-from ftsmc._core import ParameterError, SimulationError
+Every bad input raises a :class:`ParameterError` (a ``ValueError``) whose
+``.parameter`` names what was wrong, ``.value`` what was given and ``.allowed``
+what is allowed. Its subclass says what kind of error it is:
 
-__all__ = ["ParameterError", "SimulationError"]
+- :class:`UnknownNameError`: a name that is not known (``.suggestions`` lists the closest);
+- :class:`WrongTypeError`: a value of the wrong type (also a ``TypeError``);
+- :class:`OutOfRangeError`: a value outside its allowed range;
+- :class:`SpecSyntaxError`: a file or text that does not parse (``.line`` and ``.col``, 1-based);
+- :class:`UnreadableFileError`: a file that cannot be read (also an ``OSError``);
+- :class:`InvalidSpecError`: a spec whose fields do not fit together.
+
+A failure inside the engine (never bad input) raises :class:`SimulationError`
+(a ``RuntimeError``). The Rust binding raises these same classes: the kind of a
+core error is its variant's ``kind`` (see ``crates/ftsmc-core/src/error.rs``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
 
 
-def parameter_error(name: str, value: object, allowed: str) -> ParameterError:
-    """A :class:`ParameterError` for ``name`` with the same attributes the engine sets."""
-    err = ParameterError(f"parameter `{name}` = {value!r} is out of range: allowed {allowed}")
-    err.parameter = name  # type: ignore[attr-defined]
-    err.value = value  # type: ignore[attr-defined]
-    err.allowed = allowed  # type: ignore[attr-defined]
-    return err
+class ParameterError(ValueError):
+    """A bad input: ``.parameter`` names it, ``.value`` is what was given, ``.allowed`` what is allowed."""
+
+    #: The kind of error, as the core names it.
+    kind = "invalid"
+
+    def __init__(self, message: str, parameter: str = "", value: Any = None, allowed: str = "", **extra: Any) -> None:
+        super().__init__(message)
+        self.parameter = parameter
+        self.value = value
+        self.allowed = allowed
+        self.suggestions: list[str] = []
+        self.line: int | None = None
+        self.col: int | None = None
+        for key, item in extra.items():
+            setattr(self, key, item)
+
+
+class UnknownNameError(ParameterError):
+    """A name that is not known; ``.suggestions`` holds the closest known names."""
+
+    kind = "unknown_name"
+
+
+class WrongTypeError(ParameterError, TypeError):
+    """A value of the wrong type."""
+
+    kind = "wrong_type"
+
+
+class OutOfRangeError(ParameterError):
+    """A value outside its allowed range."""
+
+    kind = "out_of_range"
+
+
+class SpecSyntaxError(ParameterError):
+    """Text that does not parse; ``.line`` and ``.col`` (1-based) say where."""
+
+    kind = "syntax"
+
+
+class UnreadableFileError(ParameterError, OSError):
+    """A file that cannot be read (missing, a directory, no permission, not text)."""
+
+    kind = "unreadable_file"
+
+
+class InvalidSpecError(ParameterError):
+    """A spec whose fields do not fit together (two kinds on one axis, a missing count, ...)."""
+
+    kind = "invalid"
+
+
+class SimulationError(RuntimeError):
+    """A run that failed inside the engine (an internal error, never bad input)."""
+
+    run_index: int | None = None
+
+
+#: The class of each kind, by the core's name for it.
+ERROR_CLASSES: dict[str, type[ParameterError]] = {
+    cls.kind: cls for cls in (UnknownNameError, WrongTypeError, OutOfRangeError, SpecSyntaxError, UnreadableFileError)
+}
+ERROR_CLASSES["invalid"] = InvalidSpecError
+
+
+def parameter_error(name: str, value: object, allowed: str) -> OutOfRangeError:
+    """An :class:`OutOfRangeError` for ``name``, worded as the engine words one."""
+    return OutOfRangeError(
+        f"parameter `{name}` = {value!r} is out of range: allowed {allowed}", parameter=name, value=value, allowed=allowed
+    )
+
+
+def wrong_type(name: str, value: object, expected: str) -> WrongTypeError:
+    """A :class:`WrongTypeError` for ``name``."""
+    got = f"{type(value).__name__} {value!r}"
+    return WrongTypeError(f"parameter `{name}` expects {expected}, got {got}", parameter=name, value=value, allowed=expected)
+
+
+def unknown_name(name: str, value: str, known: Sequence[str], what: str = "name") -> UnknownNameError:
+    """An :class:`UnknownNameError`: ``value`` given for ``name`` is not one of ``known``;
+    suggests the closest (by the engine's own measure, ``ftsmc._core.closest_names``)."""
+    from ftsmc import _core
+
+    suggestions = list(_core.closest_names(str(value), list(known)))
+    hint = f"; did you mean {' or '.join(f'`{s}`' for s in suggestions)}?" if suggestions else ""
+    return UnknownNameError(
+        f"unknown {what} `{value}` for `{name}`{hint} Known: {', '.join(known)}",
+        parameter=name,
+        value=value,
+        allowed="one of " + ", ".join(known),
+        suggestions=suggestions,
+    )
+
+
+def unreadable_file(name: str, path: object, reason: str) -> UnreadableFileError:
+    """An :class:`UnreadableFileError` for the file ``path`` given as ``name``."""
+    return UnreadableFileError(
+        f"parameter `{name}`: cannot read {str(path)!r}: {reason}", parameter=name, value=str(path), allowed="a readable file"
+    )
+
+
+__all__ = [
+    "ERROR_CLASSES",
+    "InvalidSpecError",
+    "OutOfRangeError",
+    "ParameterError",
+    "SimulationError",
+    "SpecSyntaxError",
+    "UnknownNameError",
+    "UnreadableFileError",
+    "WrongTypeError",
+    "parameter_error",
+    "unknown_name",
+    "unreadable_file",
+    "wrong_type",
+]

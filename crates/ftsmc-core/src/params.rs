@@ -129,11 +129,7 @@ macro_rules! choice_names {
             pub fn parse(param: &str, text: &str) -> Result<Self, Error> {
                 match text {
                     $($text => Ok($ty::$variant),)+
-                    _ => Err(Error::UnknownChoice {
-                        name: param.to_owned(),
-                        value: text.to_owned(),
-                        allowed: format!("one of {}", Self::NAMES.join(", ")),
-                    }),
+                    _ => Err(Error::unknown_choice(param, text, Self::NAMES)),
                 }
             }
         }
@@ -274,7 +270,7 @@ vocabulary! {
 
 fn unknown_parameter(name: &str) -> Error {
     let known: Vec<&str> = VOCABULARY.iter().map(|p| p.name).collect();
-    Error::UnknownParameter { name: name.to_owned(), known: known.join(", ") }
+    Error::unknown_parameter(name, &known)
 }
 
 /// Where explicit RK3's stability interval ends on the negative real axis: BS3 is

@@ -260,6 +260,46 @@ fn spec_error(field: impl Into<String>, reason: impl Into<String>) -> Error {
     Error::Spec { field: field.into(), reason: reason.into() }
 }
 
+/// The fields of a sweep spec, and of one of its axes.
+const SPEC_FIELDS: &[&str] = &["run", "set", "controllers", "seeds", "samples", "seed", "axes"];
+const AXIS_FIELDS: &[&str] = &["name", "values", "linspace", "logspace", "uniform", "loguniform", "normal", "lhs", "sobol"];
+
+/// Refuse an unknown field of the spec or of an axis by name, suggesting the closest.
+fn check_field_names(spec: &serde_json::Value) -> Result<(), Error> {
+    let Some(top) = spec.as_object() else { return Ok(()) };
+    if let Some(k) = top.keys().find(|k| !SPEC_FIELDS.contains(&k.as_str())) {
+        return Err(Error::unknown_name("sweep spec field", k, SPEC_FIELDS));
+    }
+    for axis in top.get("axes").and_then(|a| a.as_array()).into_iter().flatten() {
+        if let Some(k) = axis.as_object().and_then(|o| o.keys().find(|k| !AXIS_FIELDS.contains(&k.as_str()))) {
+            return Err(Error::unknown_name("axis field", k, AXIS_FIELDS));
+        }
+    }
+    Ok(())
+}
+
+/// A TOML parse error at its line and column of `text`, naming the table it is in
+/// (`[set]`, `axes[2]`, or the top level).
+fn toml_error(text: &str, e: &toml::de::Error) -> Error {
+    let at = e.span().map_or(0, |s| s.start).min(text.len());
+    let before = &text[..at];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    let mut table = String::new();
+    let mut axes = 0usize;
+    for l in before.lines() {
+        let l = l.trim();
+        if l.starts_with("[[") {
+            axes += 1;
+            table = format!(" (table axes[{}])", axes - 1);
+        } else if l.starts_with('[') {
+            table = l.split(']').next().map_or(String::new(), |t| format!(" (table {t}])"));
+        }
+    }
+    let reason = e.message().to_owned();
+    Error::Syntax { field: "toml".into(), context: table, line, col, reason }
+}
+
 fn grid_count(field: &str, num: f64) -> Result<usize, Error> {
     if !(num.is_finite() && num >= 1.0 && num.fract() == 0.0 && num <= 1e7) {
         return Err(spec_error(field, format!("num = {num}: a whole number from 1 to 1e7")));
@@ -270,13 +310,17 @@ fn grid_count(field: &str, num: f64) -> Result<usize, Error> {
 impl Sweep {
     /// Parse a TOML sweep spec and check it.
     pub fn from_toml(text: &str) -> Result<Sweep, Error> {
-        let spec: SweepSpec = toml::from_str(text).map_err(|e| spec_error("toml", e.to_string()))?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
+        check_field_names(&serde_json::to_value(&table).map_err(|e| spec_error("toml", e.to_string()))?)?;
+        let spec: SweepSpec = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
         Sweep::new(spec)
     }
 
     /// Parse a JSON sweep spec (a dict from Python) and check it.
     pub fn from_json(text: &str) -> Result<Sweep, Error> {
-        let spec: SweepSpec = serde_json::from_str(text).map_err(|e| spec_error("spec", e.to_string()))?;
+        let syntax = |e: serde_json::Error| Error::Syntax { field: "spec".into(), context: String::new(), line: e.line(), col: e.column(), reason: e.to_string() };
+        check_field_names(&serde_json::from_str(text).map_err(syntax)?)?;
+        let spec: SweepSpec = serde_json::from_str(text).map_err(syntax)?;
         Sweep::new(spec)
     }
 
@@ -314,10 +358,7 @@ impl Sweep {
             let spec_of = VOCABULARY
                 .iter()
                 .find(|p| p.name == ax.name)
-                .ok_or_else(|| Error::UnknownParameter {
-                    name: ax.name.clone(),
-                    known: VOCABULARY.iter().map(|p| p.name).collect::<Vec<_>>().join(", "),
-                })?;
+                .ok_or_else(|| Error::unknown_parameter(&ax.name, &VOCABULARY.iter().map(|p| p.name).collect::<Vec<_>>()))?;
             if names.contains(&ax.name) {
                 return Err(spec_error(field, "the parameter has two axes"));
             }
