@@ -28,7 +28,9 @@ fn sweep_10k(c: &mut Criterion) {
     group.sample_size(10);
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
-        group.bench_function(format!("threads_{threads}"), |b| b.iter(|| black_box(sweep.run_range(0, sweep.n_runs, &pool).expect("no panic")).len()));
+        group.bench_function(format!("threads_{threads}"), |b| {
+            b.iter(|| black_box(sweep.run_range(0, sweep.n_runs, &pool).expect("no panic")).len())
+        });
     }
     group.finish();
 }

@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 use ftsmc_core::params::{Kind, Range};
-use ftsmc_core::sweep::{Axis, AxisValue, RunStatus, Sweep};
 use ftsmc_core::simulate::{Recorder, Sample};
+use ftsmc_core::sweep::{Axis, AxisValue, RunStatus, Sweep};
 use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, PaperRun, Params, Simulation, Status, Trajectory, Value, VOCABULARY};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
@@ -38,7 +38,9 @@ fn build_parameter_error(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
     kwargs.set_item("value", value)?;
     kwargs.set_item("allowed", allowed)?;
     match e {
-        Error::UnknownParameter { suggestions, .. } | Error::UnknownChoice { suggestions, .. } => kwargs.set_item("suggestions", suggestions)?,
+        Error::UnknownParameter { suggestions, .. } | Error::UnknownChoice { suggestions, .. } => {
+            kwargs.set_item("suggestions", suggestions)?
+        }
         Error::Syntax { line, col, .. } => {
             kwargs.set_item("line", line)?;
             kwargs.set_item("col", col)?;
@@ -51,7 +53,8 @@ fn build_parameter_error(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
 
 /// A `ftsmc._errors.SimulationError` with `message`.
 fn simulation_error(py: Python<'_>, message: String) -> PyErr {
-    let build = || -> PyResult<PyErr> { Ok(PyErr::from_value(py.import("ftsmc._errors")?.getattr("SimulationError")?.call1((message.clone(),))?)) };
+    let build =
+        || -> PyResult<PyErr> { Ok(PyErr::from_value(py.import("ftsmc._errors")?.getattr("SimulationError")?.call1((message.clone(),))?)) };
     build().unwrap_or_else(|e| e)
 }
 
@@ -462,13 +465,11 @@ impl SweepEngine {
         if let Some(interrupt) = interrupt {
             return Err(interrupt);
         }
-        let rows = outcome
-            .map_err(|p| panic_error(py, p, &format!(" (runs {start}..{end})")))?
-            .map_err(|e| {
-                let err = simulation_error(py, e.to_string());
-                let _ = err.value(py).setattr("run_index", e.index);
-                err
-            })?;
+        let rows = outcome.map_err(|p| panic_error(py, p, &format!(" (runs {start}..{end})")))?.map_err(|e| {
+            let err = simulation_error(py, e.to_string());
+            let _ = err.value(py).setattr("run_index", e.index);
+            err
+        })?;
         let n = rows.len();
         let out = PyDict::new(py);
         out.set_item("index", PyArray1::from_vec(py, rows.iter().map(|r| r.index).collect()))?;
@@ -494,7 +495,14 @@ impl SweepEngine {
                 }
             }
         }
-        let status: Vec<u8> = rows.iter().map(|r| match r.status { RunStatus::Completed => 0, RunStatus::Diverged(_) => 1, RunStatus::Invalid => 2 }).collect();
+        let status: Vec<u8> = rows
+            .iter()
+            .map(|r| match r.status {
+                RunStatus::Completed => 0,
+                RunStatus::Diverged(_) => 1,
+                RunStatus::Invalid => 2,
+            })
+            .collect();
         let t_div: Vec<f64> = rows.iter().map(|r| if let RunStatus::Diverged(t) = r.status { t } else { f64::NAN }).collect();
         out.set_item("status", PyArray1::from_vec(py, status))?;
         out.set_item("t_diverged", PyArray1::from_vec(py, t_div))?;

@@ -47,5 +47,9 @@ fn main() {
     }
     let read_s = t0.elapsed().as_secs_f64();
     let per = (tasks * 32 * samples) as f64;
-    println!("shared draw at {level:?}: {:.2} ns per normal drawn, {:.2} ns per normal read back scaled", drawn_s / per * 1e9, read_s / per * 1e9);
+    println!(
+        "shared draw at {level:?}: {:.2} ns per normal drawn, {:.2} ns per normal read back scaled",
+        drawn_s / per * 1e9,
+        read_s / per * 1e9
+    );
 }

@@ -7,7 +7,9 @@ fn main() {
     let controller = controller.split(',').map(|c| format!("\"{c}\"")).collect::<Vec<_>>().join(", ");
     // A fourth argument adds a `[set]` table, e.g. "noise_amp = 0.0".
     let set = std::env::args().nth(4).map(|s| format!("[set]\n{s}")).unwrap_or_default();
-    let spec = format!("run = \"{run}\"\ncontrollers = [{controller}]\nsamples = {n}\nseed = 1\n{set}\n[[axes]]\nname = \"m_c\"\nuniform = [0.6, 1.2]\n");
+    let spec = format!(
+        "run = \"{run}\"\ncontrollers = [{controller}]\nsamples = {n}\nseed = 1\n{set}\n[[axes]]\nname = \"m_c\"\nuniform = [0.6, 1.2]\n"
+    );
     let sweep = ftsmc_core::sweep::Sweep::from_toml(&spec).expect("valid spec");
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
     let t0 = std::time::Instant::now();

@@ -242,7 +242,6 @@ pub fn cos(x: f64) -> f64 {
     libm::cos(x)
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

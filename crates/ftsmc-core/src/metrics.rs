@@ -58,12 +58,31 @@ pub struct Metrics {
 impl Metrics {
     /// Names of [`Metrics::values`], in order: the columns of a metrics table.
     pub const NAMES: [&'static str; 25] = [
-        "rms_e1", "max_abs_e1", "iae", "ise", "itae",
-        "rms_e1_pre", "max_abs_e1_pre", "iae_pre", "ise_pre", "itae_pre",
-        "rms_e1_post", "max_abs_e1_post", "iae_post", "ise_post", "itae_post",
-        "u_l2", "u_max_abs", "u_total_variation",
-        "sigma_entry", "sigma_settle", "sigma_settle_pre", "s_settle",
-        "finite", "t_final", "samples",
+        "rms_e1",
+        "max_abs_e1",
+        "iae",
+        "ise",
+        "itae",
+        "rms_e1_pre",
+        "max_abs_e1_pre",
+        "iae_pre",
+        "ise_pre",
+        "itae_pre",
+        "rms_e1_post",
+        "max_abs_e1_post",
+        "iae_post",
+        "ise_post",
+        "itae_post",
+        "u_l2",
+        "u_max_abs",
+        "u_total_variation",
+        "sigma_entry",
+        "sigma_settle",
+        "sigma_settle_pre",
+        "s_settle",
+        "finite",
+        "t_final",
+        "samples",
     ];
 
     /// Every metric as a number, in the order of [`Metrics::NAMES`] (`finite` as 0/1).
@@ -71,12 +90,31 @@ impl Metrics {
         let w = |e: &ErrorWindow| [e.rms, e.max_abs, e.iae, e.ise, e.itae];
         let (a, b, c) = (w(&self.whole), w(&self.pre), w(&self.post));
         [
-            a[0], a[1], a[2], a[3], a[4],
-            b[0], b[1], b[2], b[3], b[4],
-            c[0], c[1], c[2], c[3], c[4],
-            self.u_l2, self.u_max_abs, self.u_total_variation,
-            self.sigma_entry, self.sigma_settle, self.sigma_settle_pre, self.s_settle,
-            if self.finite { 1.0 } else { 0.0 }, self.t_final, self.samples as f64,
+            a[0],
+            a[1],
+            a[2],
+            a[3],
+            a[4],
+            b[0],
+            b[1],
+            b[2],
+            b[3],
+            b[4],
+            c[0],
+            c[1],
+            c[2],
+            c[3],
+            c[4],
+            self.u_l2,
+            self.u_max_abs,
+            self.u_total_variation,
+            self.sigma_entry,
+            self.sigma_settle,
+            self.sigma_settle_pre,
+            self.s_settle,
+            if self.finite { 1.0 } else { 0.0 },
+            self.t_final,
+            self.samples as f64,
         ]
     }
 }
@@ -152,7 +190,8 @@ impl<T: Real> Settling<T> {
         let inside = T::and(valid, within);
         let outside = T::and(valid, T::not(within));
         self.entry = T::select(T::and(inside, self.entry.is_nan()), t, self.entry);
-        self.inside_since = T::select(T::and(inside, self.inside_since.is_nan()), t, T::select(outside, T::splat(f64::NAN), self.inside_since));
+        self.inside_since =
+            T::select(T::and(inside, self.inside_since.is_nan()), t, T::select(outside, T::splat(f64::NAN), self.inside_since));
         self.seen = T::select(valid, T::splat(1.0), self.seen);
     }
 

@@ -18,9 +18,9 @@ use nalgebra::SVector;
 use crate::controller::{ControlLaw, ControlRates, Ftsmc, Measurement, Pid};
 use crate::error::Error;
 use crate::friction::{FrictionLaw, Karnopp, SignFriction};
-use crate::integrator::{bs3_step_with_k1, OdeSystem};
-use crate::lanes::{per_lane, Pair, F64x8, Real};
 use crate::grid::TimeGrid;
+use crate::integrator::{bs3_step_with_k1, OdeSystem};
+use crate::lanes::{per_lane, F64x8, Pair, Real};
 use crate::math::{pow_kernel, sin};
 use crate::metrics::{Metrics, MetricsLanes};
 use crate::noise::{sample_index, NoiseLanes, NoiseSource};
@@ -329,7 +329,12 @@ impl BatchKey {
 /// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
 /// Panics if the runs do not share a key or there are more than `lanes_per_batch`
 /// (callers group them).
-pub fn run_batch(ps: &[Params], controller: ControllerKind, noise: &[NoiseInput<'_>], grid: Option<&TimeGrid>) -> Result<Vec<(Metrics, Status)>, Error> {
+pub fn run_batch(
+    ps: &[Params],
+    controller: ControllerKind,
+    noise: &[NoiseInput<'_>],
+    grid: Option<&TimeGrid>,
+) -> Result<Vec<(Metrics, Status)>, Error> {
     run_batch_at(simd_level(), ps, controller, noise, grid, None)
 }
 
@@ -373,7 +378,9 @@ pub fn run_batch_at(
     match level {
         // SAFETY: `simd_level` found the CPU supports the features each path is compiled for.
         // Up to eight runs fill one half: the other would compute copies of the last run.
-        SimdLevel::Avx512 if ps.len() <= F64x8::LANES => return Ok(unsafe { dispatch_avx512::<F64x8, _>(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Avx512 if ps.len() <= F64x8::LANES => {
+            return Ok(unsafe { dispatch_avx512::<F64x8, _>(ps, controller, sources, &mut recorders, grid) })
+        }
         SimdLevel::Avx512 => return Ok(unsafe { dispatch_avx512::<Pair<F64x8>, _>(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Portable => {}
@@ -425,7 +432,8 @@ pub fn simd_level() -> SimdLevel {
         #[cfg(target_arch = "x86_64")]
         {
             use std::is_x86_feature_detected as has;
-            if cap != "avx2" && cap != "portable" && has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx2") && has!("fma") {
+            if cap != "avx2" && cap != "portable" && has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx2") && has!("fma")
+            {
                 return SimdLevel::Avx512;
             }
             if cap != "portable" && has!("avx2") && has!("fma") {
@@ -479,8 +487,12 @@ fn dispatch<T: Real, Rec: Recorder>(
     let p0 = &ps[0];
     let reference = Sinusoid::<T> { amp: per_lane(ps, |p| p.r_amp), omega: p0.r_omega };
     match (controller, p0.friction) {
-        (ControllerKind::Ftsmc, FrictionKind::Karnopp) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), karnopp(ps), reference, sources, recorders, grid),
-        (ControllerKind::Ftsmc, FrictionKind::Sign) => run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), sign(ps), reference, sources, recorders, grid),
+        (ControllerKind::Ftsmc, FrictionKind::Karnopp) => {
+            run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), karnopp(ps), reference, sources, recorders, grid)
+        }
+        (ControllerKind::Ftsmc, FrictionKind::Sign) => {
+            run_loop(ps, ftsmc(ps, p0.accel, p0.phi_sdot), sign(ps), reference, sources, recorders, grid)
+        }
         (ControllerKind::Pid, FrictionKind::Karnopp) => run_loop(ps, pid(ps), karnopp(ps), reference, sources, recorders, grid),
         (ControllerKind::Pid, FrictionKind::Sign) => run_loop(ps, pid(ps), sign(ps), reference, sources, recorders, grid),
     }
@@ -539,7 +551,8 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let steps_per_control = p0.steps_per_control();
     let control_period = T::splat(steps_per_control as f64 * h);
 
-    let mut cl = ClosedLoop { grid, step: 0, plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
+    let mut cl =
+        ClosedLoop { grid, step: 0, plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
     let mut acc = MetricsLanes::<T>::new(per_lane(ps, |p| p.t_event), per_lane(ps, |p| p.sigma_band), per_lane(ps, |p| p.s_band));
     let mut y = State::new(per_lane(ps, |p| p.x1_0), per_lane(ps, |p| p.x2_0), T::splat(0.0));
     let mut next_noise = 0usize;
@@ -600,9 +613,20 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
         if Rec::RECORDS {
             for i in (0..runs).filter(|&i| alive[i]) {
                 let r = &ev.reference;
-                let reference = ReferenceSample { x1d: r.x1d.lane(i), x2d: r.x2d.lane(i), x2d_dot: r.x2d_dot.lane(i), x2d_ddot: r.x2d_ddot.lane(i) };
+                let reference =
+                    ReferenceSample { x1d: r.x1d.lane(i), x2d: r.x2d.lane(i), x2d_dot: r.x2d_dot.lane(i), x2d_ddot: r.x2d_ddot.lane(i) };
                 let (x1, s, sigma) = (y[0].lane(i), rates.s.lane(i), rates.sigma.lane(i));
-                recorders[i].record(&Sample { t, x1, x2: y[1].lane(i), u: ev.u.lane(i), reference, e1: e1.lane(i), s, sigma, accel: ev.accel.lane(i) });
+                recorders[i].record(&Sample {
+                    t,
+                    x1,
+                    x2: y[1].lane(i),
+                    u: ev.u.lane(i),
+                    reference,
+                    e1: e1.lane(i),
+                    s,
+                    sigma,
+                    accel: ev.accel.lane(i),
+                });
             }
         }
         acc.push_lanes(t, e1, ev.u, rates.s, rates.sigma, alive_mask);

@@ -5,12 +5,7 @@ use ftsmc_core::integrator::bs3_integrate;
 use nalgebra::SVector;
 
 /// Successive error ratios under step halving, from `n0` steps over `[0, t_end]`.
-fn ratios<const N: usize>(
-    mut solve: impl FnMut(f64, usize) -> SVector<f64, N>,
-    exact: SVector<f64, N>,
-    t_end: f64,
-    n0: usize,
-) -> Vec<f64> {
+fn ratios<const N: usize>(mut solve: impl FnMut(f64, usize) -> SVector<f64, N>, exact: SVector<f64, N>, t_end: f64, n0: usize) -> Vec<f64> {
     let errors: Vec<f64> = (0..5)
         .map(|k| {
             let n = n0 << k;

@@ -46,7 +46,10 @@ fn every_level_gives_each_run_its_numbers_alone() {
                     // Batches as wide as the level runs them (16 on AVX-512, else 8).
                     let width = lanes_per_batch(level);
                     let batched = |noise: &[NoiseInput<'_>]| -> Vec<_> {
-                        ps.chunks(width).zip(noise.chunks(width)).flat_map(|(ps, noise)| run_batch_at(level, ps, controller, noise, None, None).unwrap()).collect()
+                        ps.chunks(width)
+                            .zip(noise.chunks(width))
+                            .flat_map(|(ps, noise)| run_batch_at(level, ps, controller, noise, None, None).unwrap())
+                            .collect()
                     };
                     let batch = batched(&noise);
                     for (i, ((mb, sb), (ma, sa))) in batch.iter().zip(&alone).enumerate() {

@@ -95,14 +95,16 @@ impl ChaCha8Streams {
         // SAFETY (all): 8-lane loads and stores of 16-element arrays; every gather reads
         // `ring[s][read[s] % RING]`, in bounds.
         let (read0, read1) = unsafe { (_mm512_loadu_si512(self.read.as_ptr().cast()), _mm512_loadu_si512(self.read[8..].as_ptr().cast())) };
-        let (written0, written1) = unsafe { (_mm512_loadu_si512(self.written.as_ptr().cast()), _mm512_loadu_si512(self.written[8..].as_ptr().cast())) };
+        let (written0, written1) =
+            unsafe { (_mm512_loadu_si512(self.written.as_ptr().cast()), _mm512_loadu_si512(self.written[8..].as_ptr().cast())) };
         if _mm512_cmpeq_epi64_mask(read0, written0) | _mm512_cmpeq_epi64_mask(read1, written1) != 0 {
             unsafe { self.refill() }; // a stream that is empty has room, so one refill serves them all
         }
         let ring = self.ring.as_ptr().cast::<i64>();
         let wrap = _mm512_set1_epi64(RING as i64 - 1);
         let stream0 = _mm512_setr_epi64(0, 1, 2, 3, 4, 5, 6, 7);
-        let (base0, base1) = (_mm512_slli_epi64::<RING_BITS>(stream0), _mm512_slli_epi64::<RING_BITS>(_mm512_add_epi64(stream0, _mm512_set1_epi64(8))));
+        let (base0, base1) =
+            (_mm512_slli_epi64::<RING_BITS>(stream0), _mm512_slli_epi64::<RING_BITS>(_mm512_add_epi64(stream0, _mm512_set1_epi64(8))));
         let words = unsafe {
             [
                 _mm512_i64gather_epi64::<8>(_mm512_add_epi64(base0, _mm512_and_si512(read0, wrap)), ring),
@@ -177,7 +179,8 @@ impl ChaCha8Streams {
         // SAFETY (all): loads and stores of 16-element arrays; each scatter writes
         // `ring[s][written[s] % RING + j]`, j < 8, in bounds (`written[s]` is a multiple of 8).
         let (read0, read1) = unsafe { (_mm512_loadu_si512(self.read.as_ptr().cast()), _mm512_loadu_si512(self.read[8..].as_ptr().cast())) };
-        let (written0, written1) = unsafe { (_mm512_loadu_si512(self.written.as_ptr().cast()), _mm512_loadu_si512(self.written[8..].as_ptr().cast())) };
+        let (written0, written1) =
+            unsafe { (_mm512_loadu_si512(self.written.as_ptr().cast()), _mm512_loadu_si512(self.written[8..].as_ptr().cast())) };
         let room_limit = _mm512_set1_epi64((RING - BLOCK_U64) as i64);
         let room0 = _mm512_cmple_epu64_mask(_mm512_sub_epi64(written0, read0), room_limit);
         let room1 = _mm512_cmple_epu64_mask(_mm512_sub_epi64(written1, read1), room_limit);
@@ -185,7 +188,8 @@ impl ChaCha8Streams {
         // The same in the two orders, and where each stream's block goes.
         let wrap = _mm512_set1_epi64(RING as i64 - 1);
         let (read_lo, read_hi) = (_mm512_permutex2var_epi64(read0, order_lo, read1), _mm512_permutex2var_epi64(read0, order_hi, read1));
-        let (written_lo, written_hi) = (_mm512_permutex2var_epi64(written0, order_lo, written1), _mm512_permutex2var_epi64(written0, order_hi, written1));
+        let (written_lo, written_hi) =
+            (_mm512_permutex2var_epi64(written0, order_lo, written1), _mm512_permutex2var_epi64(written0, order_hi, written1));
         let mask_lo = _mm512_cmple_epu64_mask(_mm512_sub_epi64(written_lo, read_lo), room_limit);
         let mask_hi = _mm512_cmple_epu64_mask(_mm512_sub_epi64(written_hi, read_hi), room_limit);
         let slot_lo = _mm512_add_epi64(_mm512_slli_epi64::<RING_BITS>(order_lo), _mm512_and_si512(written_lo, wrap));
@@ -220,7 +224,8 @@ impl ChaCha8Streams {
 #[target_feature(enable = "avx512f")]
 #[inline]
 fn chacha8_block(input: [__m512i; 16]) -> [__m512i; 16] {
-    let [mut x0, mut x1, mut x2, mut x3, mut x4, mut x5, mut x6, mut x7, mut x8, mut x9, mut x10, mut x11, mut x12, mut x13, mut x14, mut x15] = input;
+    let [mut x0, mut x1, mut x2, mut x3, mut x4, mut x5, mut x6, mut x7, mut x8, mut x9, mut x10, mut x11, mut x12, mut x13, mut x14, mut x15] =
+        input;
     macro_rules! quarter_round {
         ($a:ident, $b:ident, $c:ident, $d:ident) => {
             $a = _mm512_add_epi32($a, $b);

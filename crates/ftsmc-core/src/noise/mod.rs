@@ -204,7 +204,9 @@ impl<'a> NoiseLanes<'a> {
                     sources
                         .iter()
                         .map(|s| match *s {
-                            NoiseSource::Seeded { seed, run, .. } => Some([CHANNEL_POSITION, CHANNEL_VELOCITY].map(|c| NormalStream::new(seed, run, c))),
+                            NoiseSource::Seeded { seed, run, .. } => {
+                                Some([CHANNEL_POSITION, CHANNEL_VELOCITY].map(|c| NormalStream::new(seed, run, c)))
+                            }
                             _ => None,
                         })
                         .collect(),
@@ -327,7 +329,9 @@ mod tests {
             #[cfg(target_arch = "x86_64")]
             assert_eq!(matches!(lanes.draw, Draw::AllAtOnce(_)), crate::simulate::capped(level) == SimdLevel::Avx512);
             let mut alone: Vec<Option<[NormalStream; 2]>> = (0..13u64)
-                .map(|i| matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c))))
+                .map(|i| {
+                    matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c)))
+                })
                 .collect();
             let mut drawn = [[0.0; 2]; 13];
             for k in 0..3000 {
@@ -357,7 +361,10 @@ mod tests {
                     assert_eq!(*n, [p.next_normal(), v.next_normal()], "level {level:?} run {run} sample {k}");
                 }
                 assert_eq!(normals.len(), 700);
-                let mut lanes = NoiseLanes::new(vec![NoiseSource::scaled(normals, 0.001 * 0.2f64.sqrt()), NoiseSource::seeded(9, *run, 0.001 * 0.2f64.sqrt())], crate::simulate::capped(level));
+                let mut lanes = NoiseLanes::new(
+                    vec![NoiseSource::scaled(normals, 0.001 * 0.2f64.sqrt()), NoiseSource::seeded(9, *run, 0.001 * 0.2f64.sqrt())],
+                    crate::simulate::capped(level),
+                );
                 let mut drawn = [[0.0; 2]; 2];
                 for k in 0..700 {
                     lanes.next_samples(k, &mut drawn);

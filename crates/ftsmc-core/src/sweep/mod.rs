@@ -24,8 +24,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::Error;
 use crate::grid::TimeGrid;
 use crate::metrics::Metrics;
-use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
 use crate::noise::standard_normals;
+use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
 use crate::simulate::{lanes_per_batch, run_batch_at, run_with, simd_level, BatchKey, NoiseInput, Status};
 
 /// Largest number of runs a sweep may have.
@@ -201,7 +201,10 @@ pub struct RunPanic {
 }
 
 fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
-    p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string())).unwrap_or_else(|| "unknown panic".into())
+    p.downcast_ref::<String>()
+        .cloned()
+        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "unknown panic".into())
 }
 
 /// How a sweep run ended.
@@ -318,7 +321,13 @@ impl Sweep {
 
     /// Parse a JSON sweep spec (a dict from Python) and check it.
     pub fn from_json(text: &str) -> Result<Sweep, Error> {
-        let syntax = |e: serde_json::Error| Error::Syntax { field: "spec".into(), context: String::new(), line: e.line(), col: e.column(), reason: e.to_string() };
+        let syntax = |e: serde_json::Error| Error::Syntax {
+            field: "spec".into(),
+            context: String::new(),
+            line: e.line(),
+            col: e.column(),
+            reason: e.to_string(),
+        };
         check_field_names(&serde_json::from_str(text).map_err(syntax)?)?;
         let spec: SweepSpec = serde_json::from_str(text).map_err(syntax)?;
         Sweep::new(spec)
@@ -337,11 +346,7 @@ impl Sweep {
         if spec.controllers.is_empty() {
             return Err(spec_error("controllers", "at least one of ftsmc, pid"));
         }
-        let controllers = spec
-            .controllers
-            .iter()
-            .map(|c| ControllerKind::parse("controllers", c))
-            .collect::<Result<Vec<_>, _>>()?;
+        let controllers = spec.controllers.iter().map(|c| ControllerKind::parse("controllers", c)).collect::<Result<Vec<_>, _>>()?;
         if spec.seeds == 0 || spec.seeds > 1 << 20 {
             return Err(spec_error("seeds", format!("{}: from 1 to 2^20", spec.seeds)));
         }
@@ -398,7 +403,11 @@ impl Sweep {
                                 opts.push(t.clone());
                             }
                             SpecValue::Number(x) => {
-                                return Err(Error::WrongType { name: ax.name.clone(), expected: "an option name".into(), got: x.to_string() })
+                                return Err(Error::WrongType {
+                                    name: ax.name.clone(),
+                                    expected: "an option name".into(),
+                                    got: x.to_string(),
+                                })
                             }
                         }
                     }
@@ -484,7 +493,11 @@ impl Sweep {
                 // An interval's ends in range do not make its inside so when the range has a
                 // hole: c2 != 0 must not be drawn from [-1, 1].
                 if range == Range::NonZero && !matches!(axis, Axis::Grid(_)) && ends[0] < 0.0 && ends[1] > 0.0 {
-                    return Err(Error::out_of_range(&ax.name, 0.0, format!("{}: the interval [{}, {}] of {field} contains 0", range.describe(), ends[0], ends[1])));
+                    return Err(Error::out_of_range(
+                        &ax.name,
+                        0.0,
+                        format!("{}: the interval [{}, {}] of {field} contains 0", range.describe(), ends[0], ends[1]),
+                    ));
                 }
             }
             match &axis {
@@ -605,7 +618,9 @@ impl Sweep {
         pool.install(|| {
             let configs: Vec<(u64, RunConfig)> = (start..end)
                 .into_par_iter()
-                .map(|i| catch_unwind(AssertUnwindSafe(|| (i, self.config(i)))).map_err(|p| RunPanic { index: i, message: panic_message(p) }))
+                .map(|i| {
+                    catch_unwind(AssertUnwindSafe(|| (i, self.config(i)))).map_err(|p| RunPanic { index: i, message: panic_message(p) })
+                })
                 .collect::<Result<_, _>>()?;
             // Group by batch key, in index order within a group, one batch per `lanes` runs.
             let lanes = lanes_per_batch(simd_level());
@@ -625,7 +640,8 @@ impl Sweep {
                 .filter(|(_, members)| members.len() > lanes && configs[members[0]].1.params.n_steps() <= GRID_MAX_STEPS)
                 .map(|(key, members)| (*key, TimeGrid::new(&configs[members[0]].1.params)))
                 .collect();
-            let batches: Vec<(&BatchKey, &[usize])> = groups.iter().flat_map(|(key, members)| members.chunks(lanes).map(move |b| (key, b))).collect();
+            let batches: Vec<(&BatchKey, &[usize])> =
+                groups.iter().flat_map(|(key, members)| members.chunks(lanes).map(move |b| (key, b))).collect();
             // The batches of the controllers compared at the same sample points (the same key
             // but for the controller, the same noise keys lane by lane) draw the same noise:
             // one task draws it once for all of them.
@@ -635,7 +651,8 @@ impl Sweep {
             }
             let tasks: Vec<Vec<usize>> = tasks.into_values().collect();
             let mut rows: Vec<Option<Row>> = (start..end).map(|_| None).collect();
-            let done: Vec<Vec<(usize, Row)>> = tasks.par_iter().map(|task| self.run_task(&configs, &batches, task, &grids, stop)).collect::<Result<_, _>>()?;
+            let done: Vec<Vec<(usize, Row)>> =
+                tasks.par_iter().map(|task| self.run_task(&configs, &batches, task, &grids, stop)).collect::<Result<_, _>>()?;
             for (k, r) in done.into_iter().flatten() {
                 rows[k] = Some(r);
             }
@@ -645,15 +662,26 @@ impl Sweep {
 
     /// The batches `task` of `batches`, which share their noise: drawn once when there is
     /// more than one of them and the draw is small ([`NOISE_SHARE_MAX_BYTES`]).
-    fn run_task(&self, configs: &[(u64, RunConfig)], batches: &[(&BatchKey, &[usize])], task: &[usize], grids: &BTreeMap<BatchKey, TimeGrid>, stop: &AtomicBool) -> Result<Vec<(usize, Row)>, RunPanic> {
+    fn run_task(
+        &self,
+        configs: &[(u64, RunConfig)],
+        batches: &[(&BatchKey, &[usize])],
+        task: &[usize],
+        grids: &BTreeMap<BatchKey, TimeGrid>,
+        stop: &AtomicBool,
+    ) -> Result<Vec<(usize, Row)>, RunPanic> {
         let first = batches[task[0]].1;
         let p = &configs[first[0]].1.params;
         let n = p.n_noise_samples();
         let noisy = first.iter().any(|&k| configs[k].1.params.noise_scale() != 0.0);
-        let share = task.len() > 1 && noisy && n * first.len() * core::mem::size_of::<[f64; 2]>() <= NOISE_SHARE_MAX_BYTES && !stop.load(std::sync::atomic::Ordering::Relaxed);
+        let share = task.len() > 1
+            && noisy
+            && n * first.len() * core::mem::size_of::<[f64; 2]>() <= NOISE_SHARE_MAX_BYTES
+            && !stop.load(std::sync::atomic::Ordering::Relaxed);
         let keys: Vec<u64> = first.iter().map(|&k| configs[k].1.noise_key).collect();
         // A draw that fails (it cannot, short of a bug) leaves each batch to draw its own.
-        let normals = share.then(|| catch_unwind(AssertUnwindSafe(|| standard_normals(self.spec.seed, &keys, n, simd_level()))).ok()).flatten();
+        let normals =
+            share.then(|| catch_unwind(AssertUnwindSafe(|| standard_normals(self.spec.seed, &keys, n, simd_level()))).ok()).flatten();
         let mut rows = Vec::with_capacity(task.len() * first.len());
         for &b in task {
             let (key, batch) = batches[b];
@@ -662,7 +690,14 @@ impl Sweep {
         Ok(rows)
     }
 
-    fn run_members(&self, configs: &[(u64, RunConfig)], batch: &[usize], grid: Option<&TimeGrid>, stop: &AtomicBool, normals: Option<&[Vec<[f64; 2]>]>) -> Result<Vec<(usize, Row)>, RunPanic> {
+    fn run_members(
+        &self,
+        configs: &[(u64, RunConfig)],
+        batch: &[usize],
+        grid: Option<&TimeGrid>,
+        stop: &AtomicBool,
+        normals: Option<&[Vec<[f64; 2]>]>,
+    ) -> Result<Vec<(usize, Row)>, RunPanic> {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
             let stopped = || Err(spec_error("stop", "the sweep was stopped before this run began"));
             return Ok(batch.iter().map(|&k| (k, row(configs[k].0, configs[k].1.clone(), stopped()))).collect());
@@ -681,7 +716,9 @@ impl Sweep {
                 .iter()
                 .map(|&k| {
                     let i = configs[k].0;
-                    catch_unwind(AssertUnwindSafe(|| self.run(i))).map(|r| (k, r)).map_err(|p| RunPanic { index: i, message: panic_message(p) })
+                    catch_unwind(AssertUnwindSafe(|| self.run(i)))
+                        .map(|r| (k, r))
+                        .map_err(|p| RunPanic { index: i, message: panic_message(p) })
                 })
                 .collect(),
         }
@@ -697,7 +734,17 @@ fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), Error>) -> Row {
         Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
     };
     let step_ratio = if c.controller == ControllerKind::Ftsmc { c.params.ftsmc_step_ratio() } else { f64::NAN };
-    Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message, step_ratio }
+    Row {
+        index: i,
+        point: c.point,
+        noise_seed: c.noise_seed,
+        controller: c.controller,
+        values: c.values,
+        status,
+        metrics,
+        message,
+        step_ratio,
+    }
 }
 
 #[cfg(test)]
