@@ -11,11 +11,11 @@ pub fn exercise(outcome: Result<Sweep, Error>) {
         Ok(sweep) => {
             let n = sweep.n_runs;
             assert!((1..=MAX_RUNS).contains(&n), "a checked sweep has 1..=2^40 runs, got {n}");
-            // The first, the last and a spread of runs between: `config` asserts that every
-            // axis value lies in its parameter's range.
+            // The first, the last and a spread of runs between: `config` refuses an axis value
+            // outside its parameter's range, which a checked sweep must never produce.
             for k in 0..8u64 {
                 let i = if k == 7 { n - 1 } else { (n / 7).saturating_mul(k).min(n - 1) };
-                let c = sweep.config(i);
+                let c = sweep.config(i).unwrap_or_else(|e| panic!("run {i} of a checked sweep does not configure: {e}"));
                 assert_eq!(c.values.len(), sweep.names.len());
                 // The combination may still fail its cross-checks (h vs t_end, ...): that is
                 // a reported error, not a panic.

@@ -15,10 +15,12 @@ from ftsmc._limits import TRAJECTORY_BYTES_PER_SAMPLE, refuse_if_too_big
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
-#: The paper's four runs (MODEL.md, "The paper's runs").
-PAPER_RUNS = ("nominal", "noisy", "noisy_mass", "experiment")
-#: The two controllers.
-CONTROLLERS = ("ftsmc", "pid")
+#: The paper's four runs (docs/model.md, "The paper's runs"), as the engine names them.
+PAPER_RUNS = tuple(name for name, _ in _core.paper_runs())
+#: The paper's figure numbers of each run: (states, control and sliding variables).
+PAPER_FIGURES = dict(_core.paper_runs())
+#: The control laws, as the engine names them (see :func:`ftsmc.laws`).
+CONTROLLERS = tuple(law["name"] for law in _core.laws())
 #: Columns of a run's CSV, in order.
 CSV_COLUMNS = ("t", "x1", "x2", "u", "x1d", "e1", "s", "sigma")
 
@@ -221,8 +223,7 @@ def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, no
         "use a larger h or a shorter t_end, or run it as a sweep, which keeps metrics only",
     )
     out = _core.simulate(run, controller, params, seed, noise, noise_key)
-    if controller == "ftsmc":
-        _warn_if_stiff(out["params"], out["ftsmc_rate"])
+    _warn_if_stiff(controller, out["params"], out["step_rate"])
     return SimulationResult(
         t=out["t"],
         x1=out["x1"],
@@ -245,21 +246,20 @@ def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, no
     )
 
 
-#: Where explicit RK3 leaves its stability region on the real axis (h·rate).
-RK3_STABILITY_LIMIT = 2.5
-
-
-def _warn_if_stiff(p: Mapping[str, Any], rate: float) -> None:
-    """Warn when h times the largest rate of the u-dynamics leaves RK3's stability region."""
-    if p["h"] * rate > RK3_STABILITY_LIMIT:
+def _warn_if_stiff(controller: str, p: Mapping[str, Any], step_rate: tuple[float, str] | None) -> None:
+    """Warn when h times the law's fastest rate (the engine's formula) leaves RK3's stability region."""
+    if step_rate is None:
+        return
+    rate, terms = step_rate
+    limit = _core.RK3_STABILITY_LIMIT
+    if p["h"] * rate > limit:
         import warnings
 
         warnings.warn(
-            f"h = {p['h']:g} s is too large for these FTSMC gains: the u-dynamics' largest rate "
-            f"|c1/c2| + lam + mu*eta*s_min^(eta-1) = {abs(p['c1'] / p['c2']):g} + {p['lam']:g} + "
-            f"{p['mu'] * p['eta'] * p['s_min'] ** (p['eta'] - 1):g} = {rate:g} 1/s puts h*rate = {p['h'] * rate:.3g} "
-            f"outside explicit RK3's stability region (about {RK3_STABILITY_LIMIT}); the largest stable h is "
-            f"{RK3_STABILITY_LIMIT / rate:.3g} s. Expect numerical chattering or divergence.",
+            f"h = {p['h']:g} s is too large for these {controller} gains: the fastest rate they imply, "
+            f"{terms} = {rate:g} 1/s, puts h*rate = {p['h'] * rate:.3g} outside explicit RK3's stability "
+            f"region (about {limit}); the largest stable h is {limit / rate:.3g} s. "
+            "Expect numerical chattering or divergence.",
             RuntimeWarning,
             stacklevel=4,
         )

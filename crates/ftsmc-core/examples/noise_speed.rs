@@ -3,7 +3,7 @@
 //! (`standard_normals`, then read back scaled by a batch)
 //! (`cargo run --release -p ftsmc-core --example noise_speed`).
 use ftsmc_core::noise::{NoiseLanes, NoiseSource, NormalStream};
-use ftsmc_core::simulate::SimdLevel;
+use ftsmc_core::lanes::SimdLevel;
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(3_200_000);
@@ -15,7 +15,7 @@ fn main() {
     println!("one stream: {:.2} ns per normal", t0.elapsed().as_secs_f64() / n as f64 * 1e9);
     for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
         let sources: Vec<_> = (0..8).map(|i| NoiseSource::seeded(1, i, 0.001 * 0.2f64.sqrt())).collect();
-        let mut lanes = NoiseLanes::new(sources, ftsmc_core::simulate::capped(level));
+        let mut lanes = NoiseLanes::new(sources, level.capped());
         let mut drawn = [[0.0; 2]; 8];
         let t0 = std::time::Instant::now();
         for k in 0..n / 16 {
@@ -25,7 +25,7 @@ fn main() {
         println!("eight lanes at {level:?}: {:.2} ns per normal", t0.elapsed().as_secs_f64() / n as f64 * 1e9);
     }
     // The shared draw of a sweep's task: 16 runs of 4,001 samples, then one batch reading it back.
-    let level = ftsmc_core::simulate::simd_level();
+    let level = ftsmc_core::lanes::SimdLevel::detect();
     let runs: Vec<u64> = (0..16).collect();
     let samples = 4001;
     let tasks = (n / (32 * samples)).max(1);

@@ -1,9 +1,13 @@
 //! Friction laws of the plant (MODEL.md "Plant"; eqs. 17 and 19).
 
-use crate::lanes::Real;
+use crate::lanes::{per_lane, Real};
+use crate::params::{FrictionKind, Params};
 
 /// A friction law: the friction force given the velocity and every other force.
-pub trait FrictionLaw<T: Real> {
+pub trait FrictionLaw<T: Real>: Sized {
+    /// The law of each run of a batch, lane by lane, from its parameters.
+    fn from_params(ps: &[Params]) -> Self;
+
     /// Friction force `F_f` (N) on a mass `m` moving at `x2` (m/s) under the
     /// other forces `f_applied` (N), with gravity `g`.
     fn force(&self, x2: T, f_applied: T, m: T, g: T) -> T;
@@ -25,6 +29,10 @@ pub struct Karnopp<T = f64> {
 }
 
 impl<T: Real> FrictionLaw<T> for Karnopp<T> {
+    fn from_params(ps: &[Params]) -> Self {
+        Karnopp { mu_s: per_lane(ps, |p| p.mu_s), mu_k: per_lane(ps, |p| p.mu_k), v_tol: per_lane(ps, |p| p.v_tol) }
+    }
+
     #[inline(always)]
     fn force(&self, x2: T, f_applied: T, m: T, g: T) -> T {
         let sliding = -self.mu_k * m * g * x2.sgn();
@@ -43,8 +51,31 @@ pub struct SignFriction<T = f64> {
 }
 
 impl<T: Real> FrictionLaw<T> for SignFriction<T> {
+    fn from_params(ps: &[Params]) -> Self {
+        SignFriction { mu_k: per_lane(ps, |p| p.mu_k) }
+    }
+
     #[inline(always)]
     fn force(&self, x2: T, _f_applied: T, m: T, g: T) -> T {
         -self.mu_k * m * g * x2.sgn()
+    }
+}
+
+/// Runs a generic computation with the friction law a [`FrictionKind`] names.
+pub trait WithFriction<T: Real> {
+    /// What the computation returns.
+    type Output;
+    /// Run it with `friction`.
+    fn call<F: FrictionLaw<T>>(self, friction: F) -> Self::Output;
+}
+
+impl FrictionKind {
+    /// Run `v` with this friction law, built lane by lane from `ps`: the one arm per law.
+    #[inline(always)]
+    pub fn with_friction<T: Real, V: WithFriction<T>>(self, ps: &[Params], v: V) -> V::Output {
+        match self {
+            FrictionKind::Karnopp => v.call(Karnopp::<T>::from_params(ps)),
+            FrictionKind::Sign => v.call(SignFriction::<T>::from_params(ps)),
+        }
     }
 }

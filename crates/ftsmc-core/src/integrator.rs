@@ -21,6 +21,11 @@ pub trait OdeSystem<const N: usize, T: Real = f64> {
     fn rhs(&mut self, t: f64, y: &SVector<T, N>) -> SVector<T, N>;
 }
 
+/// Where explicit RK3's stability interval ends on the negative real axis: BS3 is stable
+/// for `h·λ` in about `(−2.51, 0]` (its stability polynomial is `1 + z + z²/2 + z³/6`).
+/// A law's fastest rate ([`crate::controller::LawInfo::step_rate`]) times `h` must stay below it.
+pub const RK3_STABILITY_LIMIT: f64 = 2.5;
+
 /// Weights `b` of the Bogacki–Shampine third-order solution.
 pub const B: [f64; 3] = [2.0 / 9.0, 1.0 / 3.0, 4.0 / 9.0];
 /// Nodes `c` of the three stages.

@@ -41,5 +41,6 @@ pub const ENGINE_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 pub use error::Error;
 pub use metrics::{ErrorWindow, Metrics};
-pub use params::{ControllerKind, PaperRun, Params, Value, VOCABULARY};
+pub use controller::ControllerKind;
+pub use params::{PaperRun, Params, Value, VOCABULARY};
 pub use simulate::{run_with, simulate, NoiseInput, Simulation, Status, Trajectory};

@@ -24,6 +24,17 @@ pub struct ErrorWindow {
     pub duration: f64,
 }
 
+/// One metric's name, unit (SI, `-` for a count or flag) and meaning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricSpec {
+    /// Its name: a column of sweep rows and a key of `metrics`.
+    pub name: &'static str,
+    /// Its unit.
+    pub unit: &'static str,
+    /// What it is.
+    pub doc: &'static str,
+}
+
 /// Everything a run reports about itself.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Metrics {
@@ -56,37 +67,51 @@ pub struct Metrics {
 }
 
 impl Metrics {
-    /// Names of [`Metrics::values`], in order: the columns of a metrics table.
-    pub const NAMES: [&'static str; 25] = [
-        "rms_e1",
-        "max_abs_e1",
-        "iae",
-        "ise",
-        "itae",
-        "rms_e1_pre",
-        "max_abs_e1_pre",
-        "iae_pre",
-        "ise_pre",
-        "itae_pre",
-        "rms_e1_post",
-        "max_abs_e1_post",
-        "iae_post",
-        "ise_post",
-        "itae_post",
-        "u_l2",
-        "u_max_abs",
-        "u_total_variation",
-        "sigma_entry",
-        "sigma_settle",
-        "sigma_settle_pre",
-        "s_settle",
-        "finite",
-        "t_final",
-        "samples",
+    /// Number of metrics.
+    pub const COUNT: usize = 25;
+
+    /// Every metric, in the order of [`Metrics::values`]: name, unit, meaning.
+    pub const SPECS: [MetricSpec; Metrics::COUNT] = [
+        MetricSpec { name: "rms_e1", unit: "m", doc: "RMS of the true error e1 = x1 - x1d over the whole run, sqrt(ISE/T)" },
+        MetricSpec { name: "max_abs_e1", unit: "m", doc: "max |e1| over the whole run" },
+        MetricSpec { name: "iae", unit: "m*s", doc: "integral of |e1| dt over the whole run" },
+        MetricSpec { name: "ise", unit: "m^2*s", doc: "integral of e1^2 dt over the whole run" },
+        MetricSpec { name: "itae", unit: "m*s^2", doc: "integral of t*|e1| dt over the whole run" },
+        MetricSpec { name: "rms_e1_pre", unit: "m", doc: "RMS of e1 over [0, t_event)" },
+        MetricSpec { name: "max_abs_e1_pre", unit: "m", doc: "max |e1| over [0, t_event)" },
+        MetricSpec { name: "iae_pre", unit: "m*s", doc: "integral of |e1| dt over [0, t_event)" },
+        MetricSpec { name: "ise_pre", unit: "m^2*s", doc: "integral of e1^2 dt over [0, t_event)" },
+        MetricSpec { name: "itae_pre", unit: "m*s^2", doc: "integral of t*|e1| dt over [0, t_event)" },
+        MetricSpec { name: "rms_e1_post", unit: "m", doc: "RMS of e1 over [t_event, t_end]" },
+        MetricSpec { name: "max_abs_e1_post", unit: "m", doc: "max |e1| over [t_event, t_end]" },
+        MetricSpec { name: "iae_post", unit: "m*s", doc: "integral of |e1| dt over [t_event, t_end]" },
+        MetricSpec { name: "ise_post", unit: "m^2*s", doc: "integral of e1^2 dt over [t_event, t_end]" },
+        MetricSpec { name: "itae_post", unit: "m*s^2", doc: "integral of t*|e1| dt over [t_event, t_end]" },
+        MetricSpec { name: "u_l2", unit: "m^2*s", doc: "control effort: integral of u^2 dt" },
+        MetricSpec { name: "u_max_abs", unit: "m", doc: "max |u|" },
+        MetricSpec { name: "u_total_variation", unit: "m", doc: "total variation sum |u_n - u_(n-1)|, the chattering measure" },
+        MetricSpec { name: "sigma_entry", unit: "s", doc: "first time |sigma| <= sigma_band (+inf if never; NaN for a law without sigma)" },
+        MetricSpec { name: "sigma_settle", unit: "s", doc: "time after which |sigma| <= sigma_band to the end (+inf if the last sample is outside)" },
+        MetricSpec { name: "sigma_settle_pre", unit: "s", doc: "the same over [0, t_event) only" },
+        MetricSpec { name: "s_settle", unit: "s", doc: "time after which |s| <= s_band to the end" },
+        MetricSpec { name: "finite", unit: "-", doc: "1 if the run stayed finite to its end, else 0" },
+        MetricSpec { name: "t_final", unit: "s", doc: "time of the last sample" },
+        MetricSpec { name: "samples", unit: "-", doc: "number of output samples" },
     ];
 
+    /// Names of [`Metrics::values`], in order: the columns of a metrics table.
+    pub const NAMES: [&'static str; Metrics::COUNT] = {
+        let mut names = [""; Metrics::COUNT];
+        let mut i = 0;
+        while i < Metrics::COUNT {
+            names[i] = Metrics::SPECS[i].name;
+            i += 1;
+        }
+        names
+    };
+
     /// Every metric as a number, in the order of [`Metrics::NAMES`] (`finite` as 0/1).
-    pub fn values(&self) -> [f64; 25] {
+    pub fn values(&self) -> [f64; Metrics::COUNT] {
         let w = |e: &ErrorWindow| [e.rms, e.max_abs, e.iae, e.ise, e.itae];
         let (a, b, c) = (w(&self.whole), w(&self.pre), w(&self.post));
         [

@@ -35,6 +35,20 @@ impl Range {
             }
     }
 
+    /// Every range.
+    pub const ALL: [Range; 5] = [Range::Finite, Range::Positive, Range::NonNegative, Range::NonZero, Range::OpenUnit];
+
+    /// The range's name, as the vocabulary exports it (`parameters()[i]["range"]`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Range::Finite => "finite",
+            Range::Positive => "positive",
+            Range::NonNegative => "nonnegative",
+            Range::NonZero => "nonzero",
+            Range::OpenUnit => "open_unit",
+        }
+    }
+
     /// The range in words, as error messages and `--help` print it.
     pub fn describe(self) -> &'static str {
         match self {
@@ -273,9 +287,12 @@ fn unknown_parameter(name: &str) -> Error {
     Error::unknown_parameter(name, &known)
 }
 
-/// Where explicit RK3's stability interval ends on the negative real axis: BS3 is
-/// stable for `h·λ` in about `(−2.51, 0]`.
-pub const RK3_STABILITY_LIMIT: f64 = 2.5;
+/// Index of the noise sample held at time `t`: `⌊t/period + 10⁻⁹⌋` (MODEL.md "Measurement";
+/// the 10⁻⁹ absorbs round-off of `n·h` at sample boundaries).
+#[inline]
+pub fn sample_index(t: f64, period: f64) -> usize {
+    (t / period + 1e-9).floor().max(0.0) as usize
+}
 
 /// Largest number of integration steps a run may take (guards against absurd requests).
 pub const MAX_STEPS: f64 = 1e8;
@@ -286,7 +303,7 @@ impl Params {
         self.m_c + self.m_s / 3.0
     }
 
-    /// Number of integration steps, `ceil(t_end/h)` (a 1e-9 relative slack absorbs round-off).
+    /// Number of integration steps, `ceil(t_end/h)` (a 1e-12 relative slack absorbs round-off).
     pub fn n_steps(&self) -> usize {
         (self.t_end / self.h * (1.0 - 1e-12)).ceil().max(1.0) as usize
     }
@@ -299,19 +316,7 @@ impl Params {
 
     /// Number of noise samples a run touches: one per `noise_period` over `[0, n_steps·h]`.
     pub fn n_noise_samples(&self) -> usize {
-        crate::noise::sample_index(self.n_steps() as f64 * self.h, self.noise_period) + 1
-    }
-
-    /// The largest rate of the FTSMC's u-dynamics its gains imply,
-    /// `|c1/c2| + λ + μ·η·s_min^(η−1)` (1/s): the stiffness the fixed step must resolve.
-    pub fn ftsmc_rate(&self) -> f64 {
-        (self.c1 / self.c2).abs() + self.lam + self.mu * self.eta * crate::math::pow(self.s_min, self.eta - 1.0)
-    }
-
-    /// `h` times [`Params::ftsmc_rate`]: above [`RK3_STABILITY_LIMIT`] the explicit RK3
-    /// leaves its stability region and the run chatters or diverges.
-    pub fn ftsmc_step_ratio(&self) -> f64 {
-        self.h * self.ftsmc_rate()
+        sample_index(self.n_steps() as f64 * self.h, self.noise_period) + 1
     }
 
     /// Integration steps per control period in sampled mode.
@@ -407,16 +412,6 @@ impl PaperRun {
     }
 }
 
-/// Which controller closes the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ControllerKind {
-    /// The fast terminal sliding mode controller of Theorem 1.
-    Ftsmc,
-    /// The paper's PID comparison.
-    Pid,
-}
-
-choice_names!(ControllerKind { Ftsmc => "ftsmc", Pid => "pid" });
 
 #[cfg(test)]
 mod tests {
@@ -452,6 +447,14 @@ mod tests {
         assert!(matches!(err, Error::WrongType { .. }));
         p.dm = -2.0;
         assert_eq!(p.validate().unwrap_err().parameter(), "dm");
+    }
+
+    #[test]
+    fn sample_index_is_robust_at_boundaries() {
+        for n in 0..5000usize {
+            assert_eq!(sample_index(n as f64 * 0.01, 0.01), n);
+            assert_eq!(sample_index(n as f64 * 0.01 + 0.0075, 0.01), n);
+        }
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //! s then reaches its band by t_σ + h + t_s; after that e1 decays at the rate c1/c2.
 //! χ ≥ 0.5 and η ≥ 0.5: see tests/test_finite_time.py for why the band needs them.
 
-use ftsmc_core::params::{ControllerKind, PaperRun, Params};
+use ftsmc_core::params::{PaperRun, Params};
+use ftsmc_core::ControllerKind;
 use ftsmc_core::theory::{s_band, sigma_band, t_s, t_sigma};
 use ftsmc_core::{simulate, NoiseInput, Status};
 use proptest::prelude::*;

@@ -4,7 +4,8 @@
 //! diverge part way, a lane without noise, and the noise draw a sweep
 //! shares between the controllers it compares.
 
-use ftsmc_core::simulate::{lanes_per_batch, run_batch_at, run_with, NoiseInput, SimdLevel};
+use ftsmc_core::lanes::SimdLevel;
+use ftsmc_core::simulate::{run_batch_at, run_with, NoiseInput};
 use ftsmc_core::{ControllerKind, PaperRun, Params, Value};
 
 fn runs(n: usize, friction: &str) -> Vec<Params> {
@@ -33,18 +34,38 @@ fn bits(m: &ftsmc_core::Metrics) -> Vec<u64> {
 }
 
 #[test]
-fn every_level_gives_each_run_its_numbers_alone() {
+fn the_portable_level_gives_each_run_its_numbers_alone() {
+    each_run_its_numbers_alone(SimdLevel::Portable);
+}
+
+#[test]
+#[cfg_attr(not(host_avx2), ignore = "this CPU has no AVX2 and FMA (or FTSMC_SIMD caps it)")]
+fn the_avx2_level_gives_each_run_its_numbers_alone() {
+    assert_eq!(SimdLevel::Avx2.capped(), SimdLevel::Avx2);
+    each_run_its_numbers_alone(SimdLevel::Avx2);
+}
+
+#[test]
+#[cfg_attr(not(host_avx512), ignore = "this CPU has no AVX-512 (or FTSMC_SIMD caps it)")]
+fn the_avx512_level_gives_each_run_its_numbers_alone() {
+    assert_eq!(SimdLevel::Avx512.capped(), SimdLevel::Avx512);
+    each_run_its_numbers_alone(SimdLevel::Avx512);
+}
+
+/// Every law and friction law, batches of 16, 11 and 5 runs at `level`: each run's metrics
+/// and status bit for bit those of the run alone, with its own and with the shared noise draw.
+fn each_run_its_numbers_alone(level: SimdLevel) {
     let mut diverged = 0;
-    for controller in [ControllerKind::Ftsmc, ControllerKind::Pid] {
+    for &controller in ControllerKind::ALL {
         for friction in ["karnopp", "sign"] {
             for n in [16usize, 11, 5] {
                 let ps = runs(n, friction);
                 let noise: Vec<NoiseInput<'_>> = (0..n as u64).map(|i| NoiseInput::Seeded { seed: 9, run: i }).collect();
                 let alone: Vec<_> = ps.iter().zip(&noise).map(|(p, z)| run_with(p, controller, *z, &mut ()).unwrap()).collect();
                 diverged += alone.iter().filter(|(_, s)| *s != ftsmc_core::Status::Completed).count();
-                for level in [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable] {
+                {
                     // Batches as wide as the level runs them (16 on AVX-512, else 8).
-                    let width = lanes_per_batch(level);
+                    let width = level.lanes_per_batch();
                     let batched = |noise: &[NoiseInput<'_>]| -> Vec<_> {
                         ps.chunks(width)
                             .zip(noise.chunks(width))

@@ -1,9 +1,10 @@
 //! The fast terminal sliding mode controller of Theorem 1 (eqs. 6–8), as pinned
 //! by MODEL.md "FTSMC".
 
-use super::{ControlLaw, ControlRates, Measurement};
-use crate::lanes::Real;
-use crate::params::{AccelSource, PhiSdot};
+use super::{ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
+use crate::lanes::{per_lane, Real};
+use crate::math::{pow, pow_kernel};
+use crate::params::{AccelSource, Params, PhiSdot};
 
 /// FTSMC gains, the controller's nominal model and the two readings of eqs. 7–8.
 ///
@@ -99,7 +100,52 @@ impl<T: Real> Ftsmc<T> {
     }
 }
 
+impl<T> Ftsmc<T> {
+    /// The law as users see it ([`crate::controller::ControllerKind::info`]).
+    pub const INFO: LawInfo = LawInfo {
+        name: "ftsmc",
+        title: "fast terminal sliding mode control (Theorem 1)",
+        source: "Amirkhani, Mobayen et al., IJARS 16(1), 2019, eqs. 6-8 (MODEL.md \"FTSMC\")",
+        state: "u itself, driven by u-dot of eq. 8 (u(0) = 0)",
+        group: "FTSMC",
+        step_rate: step_rate,
+    };
+}
+
+/// The largest rate of the FTSMC's u-dynamics its gains imply, `|c1/c2| + λ + μ·η·s_min^(η−1)`
+/// (1/s): the surface's pole, σ's linear gain, and Φ's largest value (at the clamp).
+pub fn step_rate(p: &Params) -> Option<StepRate> {
+    let (surface, clamp) = ((p.c1 / p.c2).abs(), p.mu * p.eta * pow(p.s_min, p.eta - 1.0));
+    Some(StepRate {
+        rate: surface + p.lam + clamp,
+        terms: format!("|c1/c2| + lam + mu*eta*s_min^(eta-1) = {surface:.4} + {:.4} + {clamp:.4}", p.lam),
+    })
+}
+
 impl<T: Real> ControlLaw<T> for Ftsmc<T> {
+    const STATEFUL: bool = true;
+
+    /// Each run's gains and nominal model (`m_hat`, `k_hat`, `mu_hat`, `g`), and the batch's readings.
+    fn from_params(ps: &[Params]) -> Self {
+        Ftsmc {
+            c1: per_lane(ps, |p| p.c1),
+            c2: per_lane(ps, |p| p.c2),
+            lam: per_lane(ps, |p| p.lam),
+            mu: per_lane(ps, |p| p.mu),
+            eta: per_lane(ps, |p| p.eta),
+            kappa: per_lane(ps, |p| p.kappa),
+            gamma: per_lane(ps, |p| p.gamma),
+            chi: per_lane(ps, |p| p.chi),
+            s_min: per_lane(ps, |p| p.s_min),
+            s_min_pow: per_lane(ps, |p| pow_kernel(p.s_min, p.eta - 1.0)),
+            a: per_lane(ps, |p| p.k_hat / p.m_hat),
+            mu_hat_g: per_lane(ps, |p| p.mu_hat * p.g),
+            gain: per_lane(ps, |p| p.m_hat / (p.k_hat * p.c2)),
+            accel: ps[0].accel,
+            phi_sdot: ps[0].phi_sdot,
+        }
+    }
+
     #[inline(always)]
     fn output(&self, z: T, _m: &Measurement<T>) -> T {
         z

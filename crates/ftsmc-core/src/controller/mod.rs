@@ -1,7 +1,27 @@
-//! The control laws, behind one trait: the FTSMC of Theorem 1 and the paper's PID.
+//! The control laws, behind one trait ([`ControlLaw`]), one file each, and the one
+//! table that lists them (the `laws!` table at the end of this file, which makes [`ControllerKind`]).
 //!
-//! Each law has one scalar state `z`, integrated with the plant (the FTSMC's
-//! `u` itself, eq. 8; the PID's `∫e1 dt`).
+//! A law may be static (its output a function of the measurement alone) or carry one
+//! scalar state `z` integrated with the plant (the FTSMC's `u` itself, eq. 8; the
+//! PID's `∫e1 dt`): [`ControlLaw::STATEFUL`] says which. The closed loop, the single
+//! run and the batch path are generic over the law; nothing else in the hot loop
+//! knows which law it runs.
+//!
+//! # How to add a control law
+//!
+//! 1. **One file** in `controller/`, citing its source and equations: a struct of
+//!    its gains (each `T`, lane by lane) with `impl<T: Real> ControlLaw<T>`, written only
+//!    with [`Real`]'s operations (so a lane performs exactly the `f64` path's IEEE
+//!    operations), and a `pub const INFO: LawInfo`.
+//! 2. **One block of the vocabulary** in [`crate::params`]: the law's gains, each with
+//!    its group (the law's name), unit, default and range. Names must not collide with
+//!    the plant's (`k` is the spring): prefix them with the law's name.
+//! 3. **One arm of the dispatch**: a line in the `laws!` table below.
+//!
+//! The checks a new law must pass: its batch path is bit-identical to its single path
+//! (add it to `tests/simd_levels.rs`, which runs every law at every SIMD level), and
+//! property tests of its theorem (reaching time, band, convergence order), each shown to
+//! fail on a seeded mutation of the law (a sign flipped, a gain dropped).
 
 pub mod ftsmc;
 pub mod pid;
@@ -9,7 +29,9 @@ pub mod pid;
 pub use ftsmc::Ftsmc;
 pub use pid::Pid;
 
+use crate::error::Error;
 use crate::lanes::Real;
+use crate::params::{Params, Value};
 use crate::reference::ReferenceSample;
 
 /// What the controller sees at one instant: measured states, the reference and
@@ -48,12 +70,135 @@ pub struct ControlRates<T = f64> {
     pub sigma: T,
 }
 
-/// A control law with one state `z` integrated with the plant.
-pub trait ControlLaw<T: Real> {
+/// A control law: its output from its state and the measurement, and its state's rate.
+pub trait ControlLaw<T: Real>: Sized {
+    /// Whether the law has a state `z` integrated with the plant (`false`: `z` stays 0
+    /// and is not used).
+    const STATEFUL: bool;
+
+    /// The law of each run of a batch, lane by lane, from its parameters: its gains and
+    /// the controller's nominal model. Discrete readings are taken from the first run
+    /// (a batch shares them: [`crate::simulate::BatchKey`]).
+    fn from_params(ps: &[Params]) -> Self;
+
     /// The control output `u` (m) from the state and the measurement.
     fn output(&self, z: T, m: &Measurement<T>) -> T;
 
     /// The state's rate and sliding variables, given the output `u` it produced
     /// and the plant's true acceleration `true_accel` under that `u`.
     fn rates(&self, z: T, u: T, m: &Measurement<T>, true_accel: T) -> ControlRates<T>;
+}
+
+/// A controller as a sweep compares it: a law with its own parameter overrides, under a
+/// name (a law by its name alone is the instance with no overrides).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerInstance {
+    /// Its name (the `controller` column of its rows).
+    pub name: String,
+    /// The law.
+    pub law: ControllerKind,
+    /// Its overrides of the base configuration, in name order.
+    pub set: Vec<(String, Value)>,
+}
+
+impl ControllerInstance {
+    /// The law `law` with the base configuration's gains, named after it.
+    pub fn law(law: ControllerKind) -> Self {
+        ControllerInstance { name: law.name().to_owned(), law, set: Vec::new() }
+    }
+
+    /// Apply the instance's overrides to `p`.
+    pub fn apply(&self, p: &mut Params) -> Result<(), Error> {
+        for (name, value) in &self.set {
+            p.set(name, value.clone())?;
+        }
+        Ok(())
+    }
+}
+
+/// What a law is, for users and for the step-size check: the same for every number type.
+#[derive(Debug, Clone, Copy)]
+pub struct LawInfo {
+    /// The law's name in the vocabulary (`controllers = [...]`).
+    pub name: &'static str,
+    /// What it is, in one line.
+    pub title: &'static str,
+    /// Its source: paper and equations.
+    pub source: &'static str,
+    /// Its state, in words ("none" for a static law).
+    pub state: &'static str,
+    /// The vocabulary group of its gains (see [`crate::params::VOCABULARY`]).
+    pub group: &'static str,
+    /// The largest rate (1/s) of the closed loop's fast dynamics the gains of `p` imply, and
+    /// the formula with its terms' values: `h` times it must stay inside explicit RK3's
+    /// stability interval ([`crate::integrator::RK3_STABILITY_LIMIT`]). `None` when the
+    /// law adds no such rate.
+    pub step_rate: fn(&Params) -> Option<StepRate>,
+}
+
+/// The fastest rate of a law's dynamics under given gains ([`LawInfo::step_rate`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepRate {
+    /// The rate (1/s).
+    pub rate: f64,
+    /// The formula with its terms' values, e.g. `|c1/c2| + lam + mu*eta*s_min^(eta-1) = 20 + 10 + 35.8`.
+    pub terms: String,
+}
+
+/// Runs a generic computation with the law a [`ControllerKind`] names: the one arm of the
+/// dispatch that a new law adds is a line of the `laws!` table.
+pub trait WithLaw<T: Real> {
+    /// What the computation returns.
+    type Output;
+    /// Run it with `law`.
+    fn call<C: ControlLaw<T>>(self, law: C) -> Self::Output;
+}
+
+/// The table of control laws: each line is a [`ControllerKind`] variant, its name and the
+/// law's type. It makes the enum, its names, [`ControllerKind::info`] and
+/// [`ControllerKind::with_law`], the dispatch.
+macro_rules! laws {
+    ($( $variant:ident => $name:literal, $law:ident; )+) => {
+        /// Which control law closes the loop (one variant per file of `controller/`).
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum ControllerKind {
+            $( #[doc = concat!("`", $name, "`: see [`", stringify!($law), "`].")] $variant, )+
+        }
+
+        impl ControllerKind {
+            /// Every law, in the table's order.
+            pub const ALL: &'static [ControllerKind] = &[$(ControllerKind::$variant),+];
+            /// The laws' names, in the table's order.
+            pub const NAMES: &'static [&'static str] = &[$($name),+];
+
+            /// The law's name.
+            pub fn name(self) -> &'static str {
+                match self { $(ControllerKind::$variant => $name),+ }
+            }
+
+            /// Parse a law's name; `param` names the parameter in the error.
+            pub fn parse(param: &str, text: &str) -> Result<Self, $crate::Error> {
+                match text {
+                    $($name => Ok(ControllerKind::$variant),)+
+                    _ => Err($crate::Error::unknown_choice(param, text, Self::NAMES)),
+                }
+            }
+
+            /// What the law is.
+            pub fn info(self) -> &'static LawInfo {
+                match self { $(ControllerKind::$variant => &$law::<f64>::INFO),+ }
+            }
+
+            /// Run `v` with this law, built lane by lane from `ps`.
+            #[inline(always)]
+            pub fn with_law<T: Real, V: WithLaw<T>>(self, ps: &[Params], v: V) -> V::Output {
+                match self { $(ControllerKind::$variant => v.call($law::<T>::from_params(ps))),+ }
+            }
+        }
+    };
+}
+
+laws! {
+    Ftsmc => "ftsmc", Ftsmc;
+    Pid => "pid", Pid;
 }

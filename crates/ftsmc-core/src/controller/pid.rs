@@ -1,7 +1,8 @@
 //! The paper's comparison PID, `u = k_p·e1 + k_d·e2 + k_i·∫e1 dt` ("Simulation results").
 
-use super::{ControlLaw, ControlRates, Measurement};
-use crate::lanes::Real;
+use super::{ControlLaw, ControlRates, LawInfo, Measurement};
+use crate::lanes::{per_lane, Real};
+use crate::params::Params;
 
 /// PID on the measured errors; its state is `∫e1 dt`, starting at 0.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -14,7 +15,25 @@ pub struct Pid<T = f64> {
     pub kd: T,
 }
 
+impl<T> Pid<T> {
+    /// The law as users see it ([`crate::controller::ControllerKind::info`]).
+    pub const INFO: LawInfo = LawInfo {
+        name: "pid",
+        title: "PID on the measured errors (the paper's comparison)",
+        source: "Amirkhani, Mobayen et al., IJARS 16(1), 2019, \"Simulation results\" (k_p = 7, k_i = 30, k_d = 0.1)",
+        state: "the integral of e1 (starting at 0)",
+        group: "PID",
+        step_rate: |_| None,
+    };
+}
+
 impl<T: Real> ControlLaw<T> for Pid<T> {
+    const STATEFUL: bool = true;
+
+    fn from_params(ps: &[Params]) -> Self {
+        Pid { kp: per_lane(ps, |p| p.kp), ki: per_lane(ps, |p| p.ki), kd: per_lane(ps, |p| p.kd) }
+    }
+
     #[inline(always)]
     fn output(&self, z: T, m: &Measurement<T>) -> T {
         self.kp * m.e1 + self.kd * m.e2 + self.ki * z

@@ -13,6 +13,7 @@
 use core::arch::x86_64::*;
 
 use super::ziggurat;
+use crate::lanes::SimdLevel;
 
 /// How many streams one [`ChaCha8Streams`] computes side by side.
 pub const STREAMS: usize = 16;
@@ -49,9 +50,9 @@ impl std::fmt::Debug for ChaCha8Streams {
 
 impl ChaCha8Streams {
     /// Sixteen streams under the all-zero key, to be keyed by [`ChaCha8Streams::set`];
-    /// `None` unless the batch level ([`crate::simulate::simd_level`]) is AVX-512.
-    pub fn new() -> Option<Self> {
-        if crate::simulate::simd_level() != crate::simulate::SimdLevel::Avx512 {
+    /// `None` unless `level`, capped to this CPU, is AVX-512.
+    pub fn new(level: SimdLevel) -> Option<Self> {
+        if level.capped() != SimdLevel::Avx512 {
             return None;
         }
         let mut input = [[0u32; STREAMS]; 16];
@@ -269,11 +270,9 @@ mod tests {
     /// Every stream, read one word at a time at uneven rates (so rings fill, drop blocks
     /// and wrap) and all at once: word for word `ChaCha8Rng`.
     #[test]
+    #[cfg_attr(not(host_avx512), ignore = "this CPU has no AVX-512 (or FTSMC_SIMD caps it)")]
     fn streams_match_rand_chacha_whatever_the_reading_order() {
-        let Some(mut streams) = ChaCha8Streams::new() else {
-            eprintln!("no AVX-512 here (or FTSMC_SIMD caps it): nothing to test");
-            return;
-        };
+        let mut streams = ChaCha8Streams::new(SimdLevel::Avx512).expect("an AVX-512 CPU (build.rs found one)");
         let mut reference: Vec<ChaCha8Rng> = Vec::new();
         for s in 0..STREAMS {
             let stream = if s % 3 == 0 { u64::MAX - s as u64 } else { s as u64 };
@@ -310,8 +309,9 @@ mod tests {
 
     /// The block counter carries from word 12 into word 13.
     #[test]
+    #[cfg_attr(not(host_avx512), ignore = "this CPU has no AVX-512 (or FTSMC_SIMD caps it)")]
     fn block_counter_carries_into_the_high_word() {
-        let Some(mut streams) = ChaCha8Streams::new() else { return };
+        let mut streams = ChaCha8Streams::new(SimdLevel::Avx512).expect("an AVX-512 CPU (build.rs found one)");
         streams.set(0, key(1), 5);
         streams.input[12][0] = u32::MAX;
         let mut rng = ChaCha8Rng::from_seed(key(1));

@@ -13,7 +13,7 @@ pub mod ziggurat;
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 
-use crate::simulate::SimdLevel;
+use crate::lanes::{SimdLevel, MAX_LANES_PER_BATCH};
 
 /// The version of the noise stream's definition (ChaCha8 keys, channels, the 128-layer
 /// ziggurat): any change to the realisations a (seed, run) gets is a new version, and a
@@ -24,13 +24,6 @@ pub const NOISE_STREAM: &str = "chacha8-zig128-v1";
 pub const CHANNEL_POSITION: u64 = 0;
 /// Channel of the noise stream on the velocity measurement.
 pub const CHANNEL_VELOCITY: u64 = 1;
-
-/// Index of the noise sample held at time `t`: `⌊t/period + 10⁻⁹⌋`
-/// (the 10⁻⁹ absorbs round-off of `n·h` at sample boundaries).
-#[inline]
-pub fn sample_index(t: f64, period: f64) -> usize {
-    (t / period + 1e-9).floor().max(0.0) as usize
-}
 
 /// The ChaCha8 generator keyed by `(seed, index, tag)`, on stream `channel`.
 ///
@@ -153,7 +146,7 @@ pub fn standard_normals(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> 
 }
 
 /// Most lanes a [`NoiseLanes`] holds: those of a batch.
-pub const MAX_LANES: usize = crate::simulate::MAX_LANES_PER_BATCH;
+pub const MAX_LANES: usize = MAX_LANES_PER_BATCH;
 
 /// Lanes one [`chacha8::ChaCha8Streams`] serves (two streams each).
 #[cfg(target_arch = "x86_64")]
@@ -219,10 +212,10 @@ impl<'a> NoiseLanes<'a> {
     /// The sixteen-stream draws, if the level is AVX-512 and there is more than one lane.
     fn all_at_once(sources: &[NoiseSource<'a>], level: SimdLevel) -> Option<Draw> {
         #[cfg(target_arch = "x86_64")]
-        if level == SimdLevel::Avx512 && sources.len() > 1 {
+        if level.capped() == SimdLevel::Avx512 && sources.len() > 1 {
             let mut groups = Vec::new();
             for group in sources.chunks(LANES_PER_STREAMS) {
-                let mut streams = chacha8::ChaCha8Streams::new()?;
+                let mut streams = chacha8::ChaCha8Streams::new(level)?;
                 for (i, source) in group.iter().enumerate() {
                     if let NoiseSource::Seeded { seed, run, .. } = *source {
                         streams.set(2 * i, key(seed, run, TAG_NOISE), CHANNEL_POSITION);
@@ -315,9 +308,20 @@ mod tests {
     /// A batch's lanes, seeded, off and given side by side, draw what each run's own
     /// streams draw, at every SIMD level, in both groups of eight lanes (the second partial).
     #[test]
-    fn batch_lanes_draw_each_runs_own_numbers() {
+    fn batch_lanes_draw_each_runs_own_numbers_portable() {
+        batch_lanes_draw_each_runs_own_numbers(SimdLevel::Portable);
+    }
+
+    #[test]
+    #[cfg_attr(not(host_avx512), ignore = "this CPU has no AVX-512 (or FTSMC_SIMD caps it)")]
+    fn batch_lanes_draw_each_runs_own_numbers_avx512() {
+        assert_eq!(SimdLevel::Avx512.capped(), SimdLevel::Avx512);
+        batch_lanes_draw_each_runs_own_numbers(SimdLevel::Avx512);
+    }
+
+    fn batch_lanes_draw_each_runs_own_numbers(level: SimdLevel) {
         let given: Vec<[f64; 2]> = (0..3000).map(|k| [k as f64, -(k as f64)]).collect();
-        for level in [SimdLevel::Avx512, SimdLevel::Portable] {
+        {
             let sources: Vec<NoiseSource> = (0..13u64)
                 .map(|i| match i {
                     3 | 10 => NoiseSource::Off,
@@ -325,9 +329,9 @@ mod tests {
                     _ => NoiseSource::seeded(11, 100 + i, 0.001 * (i + 1) as f64 * 0.2f64.sqrt()),
                 })
                 .collect();
-            let mut lanes = NoiseLanes::new(sources.clone(), crate::simulate::capped(level));
+            let mut lanes = NoiseLanes::new(sources.clone(), level.capped());
             #[cfg(target_arch = "x86_64")]
-            assert_eq!(matches!(lanes.draw, Draw::AllAtOnce(_)), crate::simulate::capped(level) == SimdLevel::Avx512);
+            assert_eq!(matches!(lanes.draw, Draw::AllAtOnce(_)), level.capped() == SimdLevel::Avx512);
             let mut alone: Vec<Option<[NormalStream; 2]>> = (0..13u64)
                 .map(|i| {
                     matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c)))
@@ -351,10 +355,21 @@ mod tests {
     /// `standard_normals`, scaled, is what the seeded lanes draw, at every level and for
     /// a partial last group of lanes.
     #[test]
-    fn standard_normals_are_the_seeded_draws_unscaled() {
+    fn standard_normals_are_the_seeded_draws_unscaled_portable() {
+        standard_normals_are_the_seeded_draws_unscaled(SimdLevel::Portable);
+    }
+
+    #[test]
+    #[cfg_attr(not(host_avx512), ignore = "this CPU has no AVX-512 (or FTSMC_SIMD caps it)")]
+    fn standard_normals_are_the_seeded_draws_unscaled_avx512() {
+        assert_eq!(SimdLevel::Avx512.capped(), SimdLevel::Avx512);
+        standard_normals_are_the_seeded_draws_unscaled(SimdLevel::Avx512);
+    }
+
+    fn standard_normals_are_the_seeded_draws_unscaled(level: SimdLevel) {
         let runs: Vec<u64> = (40..51).collect();
-        for level in [SimdLevel::Avx512, SimdLevel::Portable] {
-            let normals = standard_normals(9, &runs, 700, crate::simulate::capped(level));
+        {
+            let normals = standard_normals(9, &runs, 700, level.capped());
             for (run, normals) in runs.iter().zip(&normals) {
                 let [mut p, mut v] = [0, 1].map(|c| NormalStream::new(9, *run, c));
                 for (k, n) in normals.iter().enumerate() {
@@ -363,7 +378,7 @@ mod tests {
                 assert_eq!(normals.len(), 700);
                 let mut lanes = NoiseLanes::new(
                     vec![NoiseSource::scaled(normals, 0.001 * 0.2f64.sqrt()), NoiseSource::seeded(9, *run, 0.001 * 0.2f64.sqrt())],
-                    crate::simulate::capped(level),
+                    level.capped(),
                 );
                 let mut drawn = [[0.0; 2]; 2];
                 for k in 0..700 {
@@ -371,14 +386,6 @@ mod tests {
                     assert_eq!(drawn[0], drawn[1], "scaled equals seeded, run {run} sample {k}");
                 }
             }
-        }
-    }
-
-    #[test]
-    fn sample_index_is_robust_at_boundaries() {
-        for n in 0..5000usize {
-            assert_eq!(sample_index(n as f64 * 0.01, 0.01), n);
-            assert_eq!(sample_index(n as f64 * 0.01 + 0.0075, 0.01), n);
         }
     }
 }

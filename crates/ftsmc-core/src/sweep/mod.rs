@@ -13,23 +13,24 @@
 //! any thread count, any chunking, any machine.
 
 pub mod sampling;
+pub mod spec;
 
 use std::collections::BTreeMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::atomic::AtomicBool;
 
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
+use crate::controller::{ControllerInstance, ControllerKind};
 use crate::error::Error;
 use crate::grid::TimeGrid;
+use crate::lanes::SimdLevel;
 use crate::metrics::Metrics;
 use crate::noise::standard_normals;
-use crate::params::{ControllerKind, Kind, PaperRun, Params, Range, Value, VOCABULARY};
-use crate::simulate::{lanes_per_batch, run_batch_at, run_with, simd_level, BatchKey, NoiseInput, Status};
+use crate::params::{Params, Value};
+use crate::simulate::{run_batch_at, run_with, BatchKey, NoiseInput, Status};
 
-/// Largest number of runs a sweep may have.
-pub const MAX_RUNS: u64 = 1 << 40;
+pub use spec::{Axis, AxisSpec, AxisValue, ControllerSpec, InstanceSpec, SpecValue, SweepSpec, MAX_RUNS};
 
 /// Runs of at most this many steps share a chunk's [`TimeGrid`] (24 bytes × 3 per step:
 /// 75 MB at most); longer runs compute their sines and cosines on the spot.
@@ -39,131 +40,6 @@ pub const GRID_MAX_STEPS: usize = 1 << 20;
 /// batch of sixteen, i.e. runs up to 327 s at the default `noise_period`. Longer runs
 /// draw their noise as they go, once per controller (the same numbers).
 pub const NOISE_SHARE_MAX_BYTES: usize = 8 << 20;
-
-/// A value in a spec: a number or a choice's name.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(untagged)]
-pub enum SpecValue {
-    /// A number.
-    Number(f64),
-    /// A choice's name.
-    Text(String),
-}
-
-impl SpecValue {
-    fn to_value(&self) -> Value {
-        match self {
-            SpecValue::Number(x) => Value::Real(*x),
-            SpecValue::Text(s) => Value::Choice(s.clone()),
-        }
-    }
-}
-
-/// One axis as written in a spec: its parameter and exactly one kind.
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct AxisSpec {
-    /// The parameter, by its vocabulary name.
-    pub name: String,
-    /// Grid: the listed values (numbers, or option names of a choice).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub values: Option<Vec<SpecValue>>,
-    /// Grid: `[start, stop, num]`, evenly spaced, both ends included.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub linspace: Option<(f64, f64, f64)>,
-    /// Grid: `[start, stop, num]`, geometrically spaced, both ends included (start, stop > 0).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub logspace: Option<(f64, f64, f64)>,
-    /// Random: uniform on `[low, high)`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub uniform: Option<(f64, f64)>,
-    /// Random: log-uniform on `[low, high)` (low > 0).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub loguniform: Option<(f64, f64)>,
-    /// Random: normal `[mean, std, low, high]`, truncated to `[low, high]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub normal: Option<(f64, f64, f64, f64)>,
-    /// Low-discrepancy: one dimension of a Latin hypercube over `[low, high)`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub lhs: Option<(f64, f64)>,
-    /// Low-discrepancy: one dimension of an Owen-scrambled Sobol sequence over `[low, high)`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub sobol: Option<(f64, f64)>,
-}
-
-fn default_run() -> String {
-    "nominal".into()
-}
-fn default_controllers() -> Vec<String> {
-    vec!["ftsmc".into(), "pid".into()]
-}
-fn one() -> u64 {
-    1
-}
-
-/// A sweep as written in TOML or given as a dict (see the README's "Sweeps").
-#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct SweepSpec {
-    /// The paper run the base configuration starts from.
-    #[serde(default = "default_run")]
-    pub run: String,
-    /// Overrides of the base configuration.
-    #[serde(default)]
-    pub set: BTreeMap<String, SpecValue>,
-    /// The controllers compared on every sample.
-    #[serde(default = "default_controllers")]
-    pub controllers: Vec<String>,
-    /// Noise seeds per sample point.
-    #[serde(default = "one")]
-    pub seeds: u64,
-    /// Number of draws of the random and low-discrepancy axes.
-    #[serde(default)]
-    pub samples: Option<u64>,
-    /// The sweep's seed.
-    #[serde(default)]
-    pub seed: u64,
-    /// The axes, in order.
-    #[serde(default)]
-    pub axes: Vec<AxisSpec>,
-}
-
-/// A validated axis.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Axis {
-    /// Grid of numbers.
-    Grid(Vec<f64>),
-    /// Grid of a choice's options.
-    Choices(Vec<String>),
-    /// Uniform on [low, high).
-    Uniform(f64, f64),
-    /// Log-uniform on [low, high).
-    LogUniform(f64, f64),
-    /// Normal (mean, std) truncated to [low, high].
-    Normal {
-        /// Mean.
-        mean: f64,
-        /// Standard deviation.
-        std: f64,
-        /// Lower bound.
-        low: f64,
-        /// Upper bound.
-        high: f64,
-    },
-    /// Latin hypercube over [low, high).
-    Lhs(f64, f64),
-    /// Scrambled Sobol over [low, high), with its Sobol dimension.
-    Sobol(f64, f64, usize),
-}
-
-/// The value of an axis in one run.
-#[derive(Debug, Clone, PartialEq)]
-pub enum AxisValue {
-    /// A number.
-    Real(f64),
-    /// A choice.
-    Choice(String),
-}
 
 /// A checked, ready-to-run sweep.
 #[derive(Debug, Clone)]
@@ -176,8 +52,8 @@ pub struct Sweep {
     pub names: Vec<String>,
     /// The axes.
     pub axes: Vec<Axis>,
-    /// The controllers.
-    pub controllers: Vec<ControllerKind>,
+    /// The controllers compared: laws or named instances, in the spec's order.
+    pub controllers: Vec<ControllerInstance>,
     /// Grid cells.
     pub grid_size: u64,
     /// Draws of the random axes (1 when there are none).
@@ -186,6 +62,8 @@ pub struct Sweep {
     pub n_points: u64,
     /// Runs: points × seeds × controllers.
     pub n_runs: u64,
+    /// The SIMD level its batches run at ([`SimdLevel::detect`] at construction).
+    pub level: SimdLevel,
     /// Test-only hook: run this index panics (to prove panics become errors, not aborts).
     pub panic_at: Option<u64>,
 }
@@ -212,10 +90,29 @@ fn panic_message(p: Box<dyn std::any::Any + Send>) -> String {
 pub enum RunStatus {
     /// Reached t_end.
     Completed,
-    /// Stopped being finite at `t`.
+    /// Stopped being finite (or passed `x1_max`) at `t`.
     Diverged(f64),
-    /// Its parameters failed a check that ties parameters together.
+    /// It did not run: its parameters failed a check that ties parameters together, or the sweep was stopped.
     Invalid,
+}
+
+impl RunStatus {
+    /// The statuses' names, indexed by [`RunStatus::code`]: the `status` column's values.
+    pub const NAMES: [&'static str; 3] = ["completed", "diverged", "invalid"];
+
+    /// The status's code: its index in [`RunStatus::NAMES`].
+    pub fn code(self) -> u8 {
+        match self {
+            RunStatus::Completed => 0,
+            RunStatus::Diverged(_) => 1,
+            RunStatus::Invalid => 2,
+        }
+    }
+
+    /// The status's name.
+    pub fn name(self) -> &'static str {
+        RunStatus::NAMES[self.code() as usize]
+    }
 }
 
 /// One row of a sweep's result.
@@ -227,28 +124,30 @@ pub struct Row {
     pub point: u64,
     /// Noise seed k of the point.
     pub noise_seed: u64,
-    /// The controller.
-    pub controller: ControllerKind,
+    /// The controller: its index in [`Sweep::controllers`].
+    pub controller: usize,
     /// The axes' values.
     pub values: Vec<AxisValue>,
     /// How the run ended.
     pub status: RunStatus,
-    /// Metrics (NaN when invalid).
-    pub metrics: [f64; 25],
+    /// Metrics (NaN when invalid), in the order of [`Metrics::NAMES`].
+    pub metrics: [f64; Metrics::COUNT],
     /// Why the run was invalid (empty otherwise).
     pub message: String,
-    /// `h·(|c1/c2| + λ + μη·s_min^(η−1))` of an FTSMC run (NaN for the PID): above
-    /// [`crate::params::RK3_STABILITY_LIMIT`] the step cannot resolve the gains.
+    /// `h` times the law's fastest rate ([`crate::controller::LawInfo::step_rate`]; NaN for a
+    /// law without one): above [`crate::integrator::RK3_STABILITY_LIMIT`] the step cannot resolve the gains.
     pub step_ratio: f64,
 }
 
 /// What one run of a sweep is: its full parameters, controller and noise key.
 #[derive(Debug, Clone)]
 pub struct RunConfig {
-    /// Parameters after base, overrides and axis values (not yet validated).
+    /// Parameters after base, overrides, axis values and the controller's own (not yet validated).
     pub params: Params,
-    /// The controller.
-    pub controller: ControllerKind,
+    /// The controller: its index in [`Sweep::controllers`].
+    pub controller: usize,
+    /// Its law.
+    pub law: ControllerKind,
     /// The noise key j (the sample index).
     pub noise_key: u64,
     /// Point index p.
@@ -259,268 +158,33 @@ pub struct RunConfig {
     pub values: Vec<AxisValue>,
 }
 
-fn spec_error(field: impl Into<String>, reason: impl Into<String>) -> Error {
-    Error::Spec { field: field.into(), reason: reason.into() }
-}
-
-/// The fields of a sweep spec, and of one of its axes.
-const SPEC_FIELDS: &[&str] = &["run", "set", "controllers", "seeds", "samples", "seed", "axes"];
-const AXIS_FIELDS: &[&str] = &["name", "values", "linspace", "logspace", "uniform", "loguniform", "normal", "lhs", "sobol"];
-
-/// Refuse an unknown field of the spec or of an axis by name, suggesting the closest.
-fn check_field_names(spec: &serde_json::Value) -> Result<(), Error> {
-    let Some(top) = spec.as_object() else { return Ok(()) };
-    if let Some(k) = top.keys().find(|k| !SPEC_FIELDS.contains(&k.as_str())) {
-        return Err(Error::unknown_name("sweep spec field", k, SPEC_FIELDS));
-    }
-    for axis in top.get("axes").and_then(|a| a.as_array()).into_iter().flatten() {
-        if let Some(k) = axis.as_object().and_then(|o| o.keys().find(|k| !AXIS_FIELDS.contains(&k.as_str()))) {
-            return Err(Error::unknown_name("axis field", k, AXIS_FIELDS));
-        }
-    }
-    Ok(())
-}
-
-/// A TOML parse error at its line and column of `text`, naming the table it is in
-/// (`[set]`, `axes[2]`, or the top level).
-fn toml_error(text: &str, e: &toml::de::Error) -> Error {
-    let at = e.span().map_or(0, |s| s.start).min(text.len());
-    let before = &text[..at];
-    let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    let mut table = String::new();
-    let mut axes = 0usize;
-    for l in before.lines() {
-        let l = l.trim();
-        if l.starts_with("[[") {
-            axes += 1;
-            table = format!(" (table axes[{}])", axes - 1);
-        } else if l.starts_with('[') {
-            table = l.split(']').next().map_or(String::new(), |t| format!(" (table {t}])"));
-        }
-    }
-    let reason = e.message().to_owned();
-    Error::Syntax { field: "toml".into(), context: table, line, col, reason }
-}
-
-fn grid_count(field: &str, num: f64) -> Result<usize, Error> {
-    if !(num.is_finite() && num >= 1.0 && num.fract() == 0.0 && num <= 1e7) {
-        return Err(spec_error(field, format!("num = {num}: a whole number from 1 to 1e7")));
-    }
-    Ok(num as usize)
-}
-
 impl Sweep {
     /// Parse a TOML sweep spec and check it.
     pub fn from_toml(text: &str) -> Result<Sweep, Error> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
-        check_field_names(&serde_json::to_value(&table).map_err(|e| spec_error("toml", e.to_string()))?)?;
-        let spec: SweepSpec = toml::from_str(text).map_err(|e| toml_error(text, &e))?;
-        Sweep::new(spec)
+        Sweep::new(SweepSpec::from_toml(text)?)
     }
 
     /// Parse a JSON sweep spec (a dict from Python) and check it.
     pub fn from_json(text: &str) -> Result<Sweep, Error> {
-        let syntax = |e: serde_json::Error| Error::Syntax {
-            field: "spec".into(),
-            context: String::new(),
-            line: e.line(),
-            col: e.column(),
-            reason: e.to_string(),
-        };
-        check_field_names(&serde_json::from_str(text).map_err(syntax)?)?;
-        let spec: SweepSpec = serde_json::from_str(text).map_err(syntax)?;
-        Sweep::new(spec)
+        Sweep::new(SweepSpec::from_json(text)?)
     }
 
-    /// Check a spec: names, ranges, counts; refuses absurd sizes before anything runs.
+    /// Check a spec ([`spec`]): names, types, ranges, counts; refuses absurd sizes before anything runs.
     pub fn new(spec: SweepSpec) -> Result<Sweep, Error> {
-        let mut base = PaperRun::parse("run", &spec.run)?.params();
-        for (name, v) in &spec.set {
-            if name.trim().is_empty() {
-                return Err(spec_error("set", format!("an empty parameter name {name:?}: each key names a parameter")));
-            }
-            base.set(name, v.to_value())?;
-        }
-        base.validate()?;
-        if spec.controllers.is_empty() {
-            return Err(spec_error("controllers", "at least one of ftsmc, pid"));
-        }
-        let controllers = spec.controllers.iter().map(|c| ControllerKind::parse("controllers", c)).collect::<Result<Vec<_>, _>>()?;
-        if spec.seeds == 0 || spec.seeds > 1 << 20 {
-            return Err(spec_error("seeds", format!("{}: from 1 to 2^20", spec.seeds)));
-        }
-        let mut names = Vec::new();
-        let mut axes = Vec::new();
-        let mut random = false;
-        let mut sobol_dims = 0usize;
-        let mut grid_size: u64 = 1;
-        for (a, ax) in spec.axes.iter().enumerate() {
-            if ax.name.trim().is_empty() {
-                return Err(spec_error(format!("axes[{a}]"), format!("name = {:?}: the name of a parameter", ax.name)));
-            }
-            let field = format!("axes[{a}] ({})", ax.name);
-            let spec_of = VOCABULARY
-                .iter()
-                .find(|p| p.name == ax.name)
-                .ok_or_else(|| Error::unknown_parameter(&ax.name, &VOCABULARY.iter().map(|p| p.name).collect::<Vec<_>>()))?;
-            if names.contains(&ax.name) {
-                return Err(spec_error(field, "the parameter has two axes"));
-            }
-            let kinds = [
-                ax.values.is_some(),
-                ax.linspace.is_some(),
-                ax.logspace.is_some(),
-                ax.uniform.is_some(),
-                ax.loguniform.is_some(),
-                ax.normal.is_some(),
-                ax.lhs.is_some(),
-                ax.sobol.is_some(),
-            ];
-            if kinds.iter().filter(|k| **k).count() != 1 {
-                return Err(spec_error(field, "exactly one of values, linspace, logspace, uniform, loguniform, normal, lhs, sobol"));
-            }
-            let is_choice = matches!(spec_of.kind, Kind::Choice(_));
-            if is_choice && ax.values.is_none() {
-                return Err(spec_error(field, "a choice parameter takes a `values` axis of option names"));
-            }
-            let check_range = |lo: f64, hi: f64, what: &str| -> Result<(), Error> {
-                if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                    return Err(spec_error(field.clone(), format!("{what} = [{lo}, {hi}]: finite with low < high")));
-                }
-                Ok(())
-            };
-            let axis = if let Some(vals) = &ax.values {
-                if vals.is_empty() || vals.len() > 10_000_000 {
-                    return Err(spec_error(field, "values: from 1 to 1e7 entries"));
-                }
-                if is_choice {
-                    let mut opts = Vec::new();
-                    for v in vals {
-                        match v {
-                            SpecValue::Text(t) => {
-                                Params::default().set(&ax.name, Value::Choice(t.clone()))?;
-                                opts.push(t.clone());
-                            }
-                            SpecValue::Number(x) => {
-                                return Err(Error::WrongType {
-                                    name: ax.name.clone(),
-                                    expected: "an option name".into(),
-                                    got: x.to_string(),
-                                })
-                            }
-                        }
-                    }
-                    Axis::Choices(opts)
-                } else {
-                    let mut xs = Vec::new();
-                    for v in vals {
-                        match v {
-                            SpecValue::Number(x) => xs.push(*x),
-                            SpecValue::Text(t) => {
-                                return Err(Error::WrongType { name: ax.name.clone(), expected: "a number".into(), got: format!("{t:?}") })
-                            }
-                        }
-                    }
-                    Axis::Grid(xs)
-                }
-            } else if let Some((start, stop, num)) = ax.linspace {
-                let n = grid_count(&field, num)?;
-                check_range(start.min(stop), start.max(stop) + if start == stop { 1.0 } else { 0.0 }, "linspace")?;
-                Axis::Grid((0..n).map(|i| if n == 1 { start } else { start + (stop - start) * i as f64 / (n - 1) as f64 }).collect())
-            } else if let Some((start, stop, num)) = ax.logspace {
-                let n = grid_count(&field, num)?;
-                if !(start > 0.0 && stop > 0.0 && start.is_finite() && stop.is_finite()) {
-                    return Err(spec_error(field, format!("logspace = [{start}, {stop}, {num}]: start and stop finite and > 0")));
-                }
-                let (l0, l1) = (libm::log(start), libm::log(stop));
-                Axis::Grid(
-                    (0..n)
-                        .map(|i| match i {
-                            0 => start,
-                            _ if i == n - 1 => stop,
-                            _ => libm::exp(l0 + (l1 - l0) * i as f64 / (n - 1) as f64),
-                        })
-                        .collect(),
-                )
-            } else if let Some((lo, hi)) = ax.uniform {
-                check_range(lo, hi, "uniform")?;
-                Axis::Uniform(lo, hi)
-            } else if let Some((lo, hi)) = ax.loguniform {
-                check_range(lo, hi, "loguniform")?;
-                if lo <= 0.0 {
-                    return Err(spec_error(field, format!("loguniform low = {lo}: > 0")));
-                }
-                Axis::LogUniform(lo, hi)
-            } else if let Some((mean, std, lo, hi)) = ax.normal {
-                check_range(lo, hi, "normal [low, high]")?;
-                if !(mean.is_finite() && std.is_finite() && std > 0.0) {
-                    return Err(spec_error(field, format!("normal mean = {mean}, std = {std}: finite, std > 0")));
-                }
-                // Rejection sampling: refuse intervals that hold almost none of the mass.
-                let cdf = |x: f64| 0.5 * libm::erfc(-(x - mean) / (std * core::f64::consts::SQRT_2));
-                let mass = cdf(hi) - cdf(lo);
-                if mass.is_nan() || mass < 1e-3 {
-                    return Err(spec_error(field, format!("normal: [low, high] holds {mass:e} of the distribution; at least 1e-3")));
-                }
-                Axis::Normal { mean, std, low: lo, high: hi }
-            } else if let Some((lo, hi)) = ax.lhs {
-                check_range(lo, hi, "lhs")?;
-                Axis::Lhs(lo, hi)
-            } else if let Some((lo, hi)) = ax.sobol {
-                check_range(lo, hi, "sobol")?;
-                if sobol_dims >= sampling::SOBOL_MAX_DIMENSIONS {
-                    return Err(spec_error(field, format!("at most {} sobol axes", sampling::SOBOL_MAX_DIMENSIONS)));
-                }
-                sobol_dims += 1;
-                Axis::Sobol(lo, hi, sobol_dims - 1)
-            } else {
-                unreachable!("exactly one kind was checked above")
-            };
-            // Every value an axis can take must be in its parameter's range.
-            if let Kind::Real(range) = spec_of.kind {
-                let ends: Vec<f64> = match &axis {
-                    Axis::Grid(xs) => xs.clone(),
-                    Axis::Uniform(l, h) | Axis::LogUniform(l, h) | Axis::Lhs(l, h) | Axis::Sobol(l, h, _) => vec![*l, *h],
-                    Axis::Normal { low, high, .. } => vec![*low, *high],
-                    Axis::Choices(_) => vec![],
-                };
-                for &x in &ends {
-                    if !range.contains(x) {
-                        return Err(Error::out_of_range(&ax.name, x, format!("{} (in {field})", range.describe())));
-                    }
-                }
-                // An interval's ends in range do not make its inside so when the range has a
-                // hole: c2 != 0 must not be drawn from [-1, 1].
-                if range == Range::NonZero && !matches!(axis, Axis::Grid(_)) && ends[0] < 0.0 && ends[1] > 0.0 {
-                    return Err(Error::out_of_range(
-                        &ax.name,
-                        0.0,
-                        format!("{}: the interval [{}, {}] of {field} contains 0", range.describe(), ends[0], ends[1]),
-                    ));
-                }
-            }
-            match &axis {
-                Axis::Grid(xs) => grid_size = grid_size.saturating_mul(xs.len() as u64),
-                Axis::Choices(xs) => grid_size = grid_size.saturating_mul(xs.len() as u64),
-                _ => random = true,
-            }
-            names.push(ax.name.clone());
-            axes.push(axis);
-        }
-        let draws = match (random, spec.samples) {
-            (true, Some(n)) if (1..=u32::MAX as u64).contains(&n) => n,
-            (true, Some(n)) => return Err(spec_error("samples", format!("{n}: from 1 to 2^32 - 1"))),
-            (true, None) => return Err(spec_error("samples", "required with random or low-discrepancy axes")),
-            (false, None) | (false, Some(1)) => 1,
-            (false, Some(n)) => return Err(spec_error("samples", format!("{n}: only random or low-discrepancy axes take samples"))),
-        };
-        let n_points = grid_size.saturating_mul(draws);
-        let n_runs = n_points.saturating_mul(spec.seeds).saturating_mul(controllers.len() as u64);
-        if n_runs > MAX_RUNS {
-            return Err(spec_error("samples", format!("the sweep has {n_runs} runs; at most 2^40 = {MAX_RUNS}")));
-        }
-        Ok(Sweep { spec, base, names, axes, controllers, grid_size, draws, n_points, n_runs, panic_at: None })
+        let c = spec::check(&spec)?;
+        Ok(Sweep {
+            spec,
+            base: c.base,
+            names: c.names,
+            axes: c.axes,
+            controllers: c.controllers,
+            grid_size: c.grid_size,
+            draws: c.draws,
+            n_points: c.n_points,
+            n_runs: c.n_runs,
+            level: SimdLevel::detect(),
+            panic_at: None,
+        })
     }
 
     /// The spec in canonical form, as JSON: every default filled in (`samples` is the
@@ -559,14 +223,16 @@ impl Sweep {
         }
     }
 
-    /// Run `i`'s configuration (panics if `i ≥ n_runs`; callers check).
-    pub fn config(&self, i: u64) -> RunConfig {
-        assert!(i < self.n_runs, "run index {i} out of 0..{}", self.n_runs);
+    /// Run `i`'s configuration: an error if `i ≥ n_runs` or its values do not fit its parameters.
+    pub fn config(&self, i: u64) -> Result<RunConfig, Error> {
+        if i >= self.n_runs {
+            return Err(Error::out_of_range("index", i as f64, format!("0 <= index < n_runs = {}", self.n_runs)));
+        }
         if self.panic_at == Some(i) {
             panic!("injected test panic (panic_at = {i})");
         }
         let n_ctrl = self.controllers.len() as u64;
-        let controller = self.controllers[(i % n_ctrl) as usize];
+        let controller = (i % n_ctrl) as usize;
         let j = i / n_ctrl;
         let k = j % self.spec.seeds;
         let p = j / self.spec.seeds;
@@ -574,13 +240,9 @@ impl Sweep {
         // Row-major grid index over the grid axes: the first grid axis varies slowest.
         let mut grid_index = vec![0usize; self.axes.len()];
         for a in (0..self.axes.len()).rev() {
-            let len = match &self.axes[a] {
-                Axis::Grid(xs) => xs.len(),
-                Axis::Choices(xs) => xs.len(),
-                _ => continue,
-            } as u64;
-            grid_index[a] = (g % len) as usize;
-            g /= len;
+            let Some(len) = self.axes[a].grid_len() else { continue };
+            grid_index[a] = (g % len as u64) as usize;
+            g /= len as u64;
         }
         let values: Vec<AxisValue> = (0..self.axes.len()).map(|a| self.axis_value(a, &grid_index, n)).collect();
         let mut params = self.base.clone();
@@ -589,16 +251,23 @@ impl Sweep {
                 AxisValue::Real(x) => Value::Real(*x),
                 AxisValue::Choice(s) => Value::Choice(s.clone()),
             };
-            params.set(name, value).expect("axis values were checked against their ranges");
+            params.set(name, value)?;
         }
-        RunConfig { params, controller, noise_key: j, point: p, noise_seed: k, values }
+        let instance = &self.controllers[controller];
+        instance.apply(&mut params)?;
+        Ok(RunConfig { params, controller, law: instance.law, noise_key: j, point: p, noise_seed: k, values })
+    }
+
+    /// The controllers' names, in the order of their codes in [`Row::controller`].
+    pub fn controller_names(&self) -> Vec<&str> {
+        self.controllers.iter().map(|c| c.name.as_str()).collect()
     }
 
     /// Run `i` alone for its metrics (the scalar path).
-    pub fn run(&self, i: u64) -> Row {
-        let c = self.config(i);
-        let outcome = run_with(&c.params, c.controller, NoiseInput::Seeded { seed: self.spec.seed, run: c.noise_key }, &mut ());
-        row(i, c, outcome)
+    pub fn run(&self, i: u64) -> Result<Row, Error> {
+        let c = self.config(i)?;
+        let outcome = run_with(&c.params, c.law, NoiseInput::Seeded { seed: self.spec.seed, run: c.noise_key }, &mut ());
+        Ok(row(i, c, outcome.map_err(|e| e.to_string())))
     }
 
     /// Runs `start..end` in parallel on `pool`, rows in index order.
@@ -618,15 +287,18 @@ impl Sweep {
         pool.install(|| {
             let configs: Vec<(u64, RunConfig)> = (start..end)
                 .into_par_iter()
-                .map(|i| {
-                    catch_unwind(AssertUnwindSafe(|| (i, self.config(i)))).map_err(|p| RunPanic { index: i, message: panic_message(p) })
+                .map(|i| match catch_unwind(AssertUnwindSafe(|| self.config(i))) {
+                    Ok(Ok(c)) => Ok((i, c)),
+                    // Checked at construction, so a bug: reported with its run, as a panic is.
+                    Ok(Err(e)) => Err(RunPanic { index: i, message: format!("run {i} has no valid configuration: {e}") }),
+                    Err(p) => Err(RunPanic { index: i, message: panic_message(p) }),
                 })
                 .collect::<Result<_, _>>()?;
             // Group by batch key, in index order within a group, one batch per `lanes` runs.
-            let lanes = lanes_per_batch(simd_level());
+            let lanes = self.level.lanes_per_batch();
             let mut groups: BTreeMap<BatchKey, Vec<usize>> = BTreeMap::new();
             for (k, (_, c)) in configs.iter().enumerate() {
-                groups.entry(BatchKey::of(&c.params, c.controller)).or_default().push(k);
+                groups.entry(BatchKey::of(&c.params, c.law)).or_default().push(k);
             }
             // A shared grid pays when several batches look it up, and must stay small:
             // long runs compute their sines on the spot (the same numbers, by construction).
@@ -681,7 +353,7 @@ impl Sweep {
         let keys: Vec<u64> = first.iter().map(|&k| configs[k].1.noise_key).collect();
         // A draw that fails (it cannot, short of a bug) leaves each batch to draw its own.
         let normals =
-            share.then(|| catch_unwind(AssertUnwindSafe(|| standard_normals(self.spec.seed, &keys, n, simd_level()))).ok()).flatten();
+            share.then(|| catch_unwind(AssertUnwindSafe(|| standard_normals(self.spec.seed, &keys, n, self.level))).ok()).flatten();
         let mut rows = Vec::with_capacity(task.len() * first.len());
         for &b in task {
             let (key, batch) = batches[b];
@@ -699,7 +371,7 @@ impl Sweep {
         normals: Option<&[Vec<[f64; 2]>]>,
     ) -> Result<Vec<(usize, Row)>, RunPanic> {
         if stop.load(std::sync::atomic::Ordering::Relaxed) {
-            let stopped = || Err(spec_error("stop", "the sweep was stopped before this run began"));
+            let stopped = || Err("stopped: the sweep was stopped before this run began".to_owned());
             return Ok(batch.iter().map(|&k| (k, row(configs[k].0, configs[k].1.clone(), stopped()))).collect());
         }
         let ps: Vec<Params> = batch.iter().map(|&k| configs[k].1.params.clone()).collect();
@@ -707,8 +379,8 @@ impl Sweep {
             Some(normals) => normals.iter().map(|n| NoiseInput::Normals(n)).collect(),
             None => batch.iter().map(|&k| NoiseInput::Seeded { seed: self.spec.seed, run: configs[k].1.noise_key }).collect(),
         };
-        let controller = configs[batch[0]].1.controller;
-        match catch_unwind(AssertUnwindSafe(|| run_batch_at(simd_level(), &ps, controller, &noise, grid, Some(stop)))) {
+        let law = configs[batch[0]].1.law;
+        match catch_unwind(AssertUnwindSafe(|| run_batch_at(self.level, &ps, law, &noise, grid, Some(stop)))) {
             Ok(Ok(outcomes)) => Ok(batch.iter().zip(outcomes).map(|(&k, o)| (k, row(configs[k].0, configs[k].1.clone(), Ok(o)))).collect()),
             // A run failing its checks fails the batch, and a panic needs its run found:
             // run each member alone, so each says why.
@@ -716,35 +388,29 @@ impl Sweep {
                 .iter()
                 .map(|&k| {
                     let i = configs[k].0;
-                    catch_unwind(AssertUnwindSafe(|| self.run(i)))
-                        .map(|r| (k, r))
-                        .map_err(|p| RunPanic { index: i, message: panic_message(p) })
+                    match catch_unwind(AssertUnwindSafe(|| self.run(i))) {
+                        Ok(Ok(r)) => Ok((k, r)),
+                        Ok(Err(e)) => Err(RunPanic { index: i, message: format!("run {i} has no valid configuration: {e}") }),
+                        Err(p) => Err(RunPanic { index: i, message: panic_message(p) }),
+                    }
                 })
                 .collect(),
         }
     }
 }
 
-fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), Error>) -> Row {
+/// The row of run `i` from its outcome: its metrics and status, or why it has none.
+fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), String>) -> Row {
+    let none = [f64::NAN; Metrics::COUNT];
     let (status, metrics, message) = match outcome {
         Ok((m, Status::Completed)) => (RunStatus::Completed, m.values(), String::new()),
         Ok((m, Status::Diverged { t })) => (RunStatus::Diverged(t), m.values(), String::new()),
-        // Sweeps record with `()`, which never stops a run; kept honest all the same.
-        Ok((_, Status::Stopped { t })) => (RunStatus::Invalid, [f64::NAN; 25], format!("stopped at t = {t}")),
-        Err(e) => (RunStatus::Invalid, [f64::NAN; 25], e.to_string()),
+        // A run under way when the sweep is stopped (Ctrl-C): its caller discards the rows.
+        Ok((_, Status::Stopped { t })) => (RunStatus::Invalid, none, format!("stopped at t = {t}: the sweep was stopped")),
+        Err(e) => (RunStatus::Invalid, none, e),
     };
-    let step_ratio = if c.controller == ControllerKind::Ftsmc { c.params.ftsmc_step_ratio() } else { f64::NAN };
-    Row {
-        index: i,
-        point: c.point,
-        noise_seed: c.noise_seed,
-        controller: c.controller,
-        values: c.values,
-        status,
-        metrics,
-        message,
-        step_ratio,
-    }
+    let step_ratio = (c.law.info().step_rate)(&c.params).map_or(f64::NAN, |r| c.params.h * r.rate);
+    Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message, step_ratio }
 }
 
 #[cfg(test)]
@@ -774,16 +440,17 @@ mod tests {
     fn counts_and_index_decomposition() {
         let s = Sweep::from_toml(SPEC).unwrap();
         assert_eq!((s.grid_size, s.draws, s.n_points, s.n_runs), (4, 3, 12, 48));
-        let c0 = s.config(0);
-        let c1 = s.config(1);
-        assert_eq!((c0.controller, c1.controller), (ControllerKind::Ftsmc, ControllerKind::Pid));
+        let c0 = s.config(0).unwrap();
+        let c1 = s.config(1).unwrap();
+        assert_eq!((c0.law, c1.law), (ControllerKind::Ftsmc, ControllerKind::Pid));
+        assert_eq!((c0.controller, c1.controller), (0, 1));
         assert_eq!(c0.noise_key, c1.noise_key);
         assert_eq!(c0.values, c1.values);
         // Runs 2, 3 are the second noise seed of point 0: same parameters, other noise key.
-        assert_eq!(s.config(2).values, c0.values);
-        assert_eq!(s.config(2).noise_seed, 1);
+        assert_eq!(s.config(2).unwrap().values, c0.values);
+        assert_eq!(s.config(2).unwrap().noise_seed, 1);
         // Point 3 (i = 12) is draw 0 of grid cell 1: same m_c draw, other friction.
-        let c12 = s.config(12);
+        let c12 = s.config(12).unwrap();
         assert_eq!(c12.values[1], c0.values[1]);
         assert_eq!(c12.values[2], AxisValue::Choice("sign".into()));
     }
@@ -804,7 +471,7 @@ mod tests {
         }
         // The batched rows are bit-identical to each run computed alone on the scalar path.
         for x in &a {
-            let alone = s.run(x.index);
+            let alone = s.run(x.index).unwrap();
             assert_eq!(alone.metrics.map(f64::to_bits), x.metrics.map(f64::to_bits), "run {}", x.index);
             assert_eq!(alone.status, x.status);
         }

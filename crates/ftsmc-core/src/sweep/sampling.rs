@@ -2,6 +2,11 @@
 //!
 //! Every value is a pure function of (sweep seed, sample number, axis), so any
 //! run can be recomputed alone and no result depends on the order runs execute in.
+//!
+//! The Sobol sequence is the project's own (Joe–Kuo direction numbers, Owen-scrambled by a
+//! keyed hash), not `sobol_burley`'s: that crate supports at most 2^16 samples and gives
+//! `f32` points (24 bits), where a sweep draws up to 2^32 − 1 samples and needs `f64`
+//! parameter values with 32 random bits, so it cannot serve here.
 
 use crate::noise::NormalStream;
 

@@ -12,11 +12,14 @@ use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
 use crate::math::{pow_core, pow_fast_domain, pow_kernel};
-use crate::params::Params;
 
-/// One parameter of a batch of runs, lane by lane; lanes past the last run repeat it.
+pub mod simd;
+
+pub use simd::{SimdLevel, MAX_LANES_PER_BATCH};
+
+/// One field of a batch of runs' parameters, lane by lane; lanes past the last run repeat it.
 #[inline]
-pub fn per_lane<T: Real>(runs: &[Params], f: impl Fn(&Params) -> f64) -> T {
+pub fn per_lane<T: Real, P>(runs: &[P], f: impl Fn(&P) -> f64) -> T {
     T::from_fn(|i| f(&runs[i.min(runs.len() - 1)]))
 }
 

@@ -1,0 +1,128 @@
+//! The batch path: up to [`SimdLevel::lanes_per_batch`] runs that share a [`BatchKey`], side
+//! by side in lanes, dispatched by SIMD level to code compiled for it. Per lane the IEEE
+//! operations are those of the single run's, so each run's numbers are too.
+
+use crate::controller::ControllerKind;
+use crate::error::Error;
+use crate::grid::TimeGrid;
+use crate::lanes::{Pair, Real, SimdLevel, F64x8};
+use crate::metrics::Metrics;
+use crate::noise::NoiseLanes;
+use crate::params::Params;
+
+use super::closed_loop::dispatch;
+use super::{noise_source, NoiseInput, Recorder, Status, StopFlag};
+
+/// What runs must share to go through one batch: the time grid, the noise and
+/// control periods, the reference's and disturbance's frequencies and every choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BatchKey([u64; 10]);
+
+impl BatchKey {
+    /// The key of `p` under `controller`.
+    pub fn of(p: &Params, controller: ControllerKind) -> Self {
+        BatchKey([
+            p.h.to_bits(),
+            p.n_steps() as u64,
+            p.noise_period.to_bits(),
+            p.r_omega.to_bits(),
+            p.d_omega.to_bits(),
+            p.friction as u64,
+            (p.accel as u64) << 8 | p.phi_sdot as u64,
+            p.mode as u64,
+            p.steps_per_control() as u64,
+            controller as u64,
+        ])
+    }
+
+    /// The key with the controller left out: what the batches of the controllers compared
+    /// at the same sample points share (their time grid, and their noise if the noise keys match).
+    pub fn without_controller(self) -> Self {
+        let mut key = self.0;
+        key[9] = u64::MAX;
+        BatchKey(key)
+    }
+}
+
+/// Run up to [`SimdLevel::lanes_per_batch`] checked runs that share a [`BatchKey`] side by side, for
+/// their metrics, looking sines and cosines up in `grid` (built from any of them) when given.
+///
+/// Each run's metrics and status are bit-identical to [`run_with`] on it alone.
+/// Panics if the runs do not share a key or there are more than `lanes_per_batch`
+/// (callers group them).
+pub fn run_batch(
+    ps: &[Params],
+    controller: ControllerKind,
+    noise: &[NoiseInput<'_>],
+    grid: Option<&TimeGrid>,
+) -> Result<Vec<(Metrics, Status)>, Error> {
+    run_batch_at(SimdLevel::detect(), ps, controller, noise, grid, None)
+}
+
+/// [`run_batch`] at a given [`SimdLevel`] (capped to what this CPU has): the same numbers
+/// at every level, which the tests check.
+pub fn run_batch_at(
+    level: SimdLevel,
+    ps: &[Params],
+    controller: ControllerKind,
+    noise: &[NoiseInput<'_>],
+    grid: Option<&TimeGrid>,
+    stop: Option<&std::sync::atomic::AtomicBool>,
+) -> Result<Vec<(Metrics, Status)>, Error> {
+    let level = level.capped();
+    assert!(!ps.is_empty() && ps.len() <= level.lanes_per_batch() && ps.len() == noise.len());
+    let key = BatchKey::of(&ps[0], controller);
+    assert!(ps.iter().all(|p| BatchKey::of(p, controller) == key), "a batch shares its BatchKey");
+    let mut sources = Vec::with_capacity(ps.len());
+    for (p, n) in ps.iter().zip(noise) {
+        p.validate()?;
+        sources.push(noise_source(p, *n)?);
+    }
+    let sources = NoiseLanes::new(sources, level);
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let mut recorders = vec![StopFlag(stop.unwrap_or(&never)); ps.len()];
+    #[cfg(target_arch = "x86_64")]
+    match level {
+        // SAFETY: `capped` leaves only a level whose features `SimdLevel::detect` found on this CPU.
+        // Up to eight runs fill one half: the other would compute copies of the last run.
+        SimdLevel::Avx512 if ps.len() <= F64x8::LANES => {
+            return Ok(unsafe { dispatch_avx512::<F64x8, _>(ps, controller, sources, &mut recorders, grid) })
+        }
+        SimdLevel::Avx512 => return Ok(unsafe { dispatch_avx512::<Pair<F64x8>, _>(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Portable => {}
+    }
+    Ok(dispatch::<F64x8, StopFlag<'_>>(ps, controller, sources, &mut recorders, grid))
+}
+
+/// [`dispatch`] on lanes `T` compiled for AVX-512 (one register holds eight): two halves
+/// of eight ([`Pair`]), or eight for a batch that would leave the second half empty.
+/// Same IEEE operations per lane as every other path, as for [`dispatch_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn dispatch_avx512<T: Real, Rec: Recorder>(
+    ps: &[Params],
+    controller: ControllerKind,
+    sources: NoiseLanes<'_>,
+    recorders: &mut [Rec],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
+    dispatch::<T, Rec>(ps, controller, sources, recorders, grid)
+}
+
+/// [`dispatch`] on eight lanes compiled for AVX2 and FMA. The IEEE operations per
+/// lane are the same as on any other path (Rust never fuses a multiply and an add by
+/// itself; the one explicit fused multiply-add, in the pow kernel, rounds once on every
+/// path), so the numbers are too; only the instructions that carry them are wider.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dispatch_avx2<Rec: Recorder>(
+    ps: &[Params],
+    controller: ControllerKind,
+    sources: NoiseLanes<'_>,
+    recorders: &mut [Rec],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
+    dispatch::<F64x8, Rec>(ps, controller, sources, recorders, grid)
+}
+

@@ -1,0 +1,246 @@
+//! The closed loop, written once over [`Real`]: plant + reference + noise + control law,
+//! integrated by BS3, its metrics accumulated as it goes. [`dispatch`] picks the law and
+//! the friction law by their tables' one arm each; [`run_loop`] is generic over both.
+
+use nalgebra::SVector;
+
+use crate::controller::{ControlLaw, ControlRates, ControllerKind, Measurement, WithLaw};
+use crate::friction::{FrictionLaw, WithFriction};
+use crate::grid::TimeGrid;
+use crate::integrator::{bs3_step_with_k1, OdeSystem};
+use crate::lanes::{per_lane, Real};
+use crate::math::sin;
+use crate::metrics::{Metrics, MetricsLanes};
+use crate::noise::NoiseLanes;
+use crate::params::{sample_index, Mode, Params};
+use crate::plant::Plant;
+use crate::reference::{Reference, ReferenceSample, Sinusoid};
+
+use super::{Recorder, Sample, Status, STOP_CHECK_STEPS};
+
+/// The closed-loop state `(x1, x2, z)`.
+pub type State<T = f64> = SVector<T, 3>;
+
+/// What one evaluation of the closed loop gives.
+#[derive(Debug, Clone, Copy)]
+struct Evaluation<T> {
+    dy: State<T>,
+    u: T,
+    accel: T,
+    reference: ReferenceSample<T>,
+    rates: ControlRates<T>,
+}
+
+/// The closed loop as an ODE system `ẏ = F(t, y)`.
+struct ClosedLoop<'g, T, C, F, R> {
+    /// Shared sines and cosines, if a sweep provided them.
+    grid: Option<&'g TimeGrid>,
+    /// The step being integrated (to look stage times up in `grid`).
+    step: usize,
+    plant: Plant<T, F>,
+    law: C,
+    reference: R,
+    /// The noise sample held over the current step.
+    noise: [T; 2],
+    /// In sampled mode, the output held since the last control instant.
+    held_u: Option<T>,
+}
+
+impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> ClosedLoop<'_, T, C, F, R> {
+    #[inline(always)]
+    fn evaluate(&self, t: f64, y: &State<T>) -> Evaluation<T> {
+        let shared = self.grid.and_then(|g| g.at(self.step, t));
+        let (reference, sin_d) = match shared {
+            Some([sr, cr, sd]) => (self.reference.sample_with(t, (sr, cr)), sd),
+            None => (self.reference.sample(t), sin(self.plant.d_omega * t)),
+        };
+        let m = Measurement::new(y[0], y[1], self.noise, reference);
+        match self.held_u {
+            None => {
+                let u = self.law.output(y[2], &m);
+                let accel = self.plant.acceleration_with(t, sin_d, y[0], y[1], u);
+                let rates = self.law.rates(y[2], u, &m, accel);
+                Evaluation { dy: State::new(y[1], accel, rates.z_dot), u, accel, reference, rates }
+            }
+            Some(u) => {
+                let accel = self.plant.acceleration_with(t, sin_d, y[0], y[1], u);
+                let nan = T::splat(f64::NAN);
+                let rates = ControlRates { z_dot: T::splat(0.0), s: nan, sigma: nan };
+                Evaluation { dy: State::new(y[1], accel, T::splat(0.0)), u, accel, reference, rates }
+            }
+        }
+    }
+}
+
+impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> OdeSystem<3, T> for ClosedLoop<'_, T, C, F, R> {
+    #[inline(always)]
+    fn rhs(&mut self, t: f64, y: &State<T>) -> State<T> {
+        self.evaluate(t, y).dy
+    }
+}
+
+/// Run the closed loop of every run of `ps` (one batch) under `controller`: the law and the
+/// friction law from their tables, then [`run_loop`], generic over both.
+#[inline(always)]
+pub(crate) fn dispatch<T: Real, Rec: Recorder>(
+    ps: &[Params],
+    controller: ControllerKind,
+    sources: NoiseLanes<'_>,
+    recorders: &mut [Rec],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
+    controller.with_law::<T, _>(ps, Loop { ps, sources, recorders, grid })
+}
+
+/// The arguments of [`run_loop`] but the law and the friction law, which the dispatch adds.
+struct Loop<'a, 'n, Rec> {
+    ps: &'a [Params],
+    sources: NoiseLanes<'n>,
+    recorders: &'a mut [Rec],
+    grid: Option<&'a TimeGrid>,
+}
+
+/// [`Loop`] with its law chosen.
+struct LoopWithLaw<'a, 'n, Rec, C> {
+    args: Loop<'a, 'n, Rec>,
+    law: C,
+}
+
+impl<T: Real, Rec: Recorder> WithLaw<T> for Loop<'_, '_, Rec> {
+    type Output = Vec<(Metrics, Status)>;
+    #[inline(always)]
+    fn call<C: ControlLaw<T>>(self, law: C) -> Self::Output {
+        let friction = self.ps[0].friction;
+        friction.with_friction::<T, _>(self.ps, LoopWithLaw { args: self, law })
+    }
+}
+
+impl<T: Real, Rec: Recorder, C: ControlLaw<T>> WithFriction<T> for LoopWithLaw<'_, '_, Rec, C> {
+    type Output = Vec<(Metrics, Status)>;
+    #[inline(always)]
+    fn call<F: FrictionLaw<T>>(self, friction: F) -> Self::Output {
+        let Loop { ps, sources, recorders, grid } = self.args;
+        let reference = Sinusoid::<T> { amp: per_lane(ps, |p| p.r_amp), omega: ps[0].r_omega };
+        run_loop(ps, self.law, friction, reference, sources, recorders, grid)
+    }
+}
+
+#[inline(always)]
+fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: Recorder>(
+    ps: &[Params],
+    law: C,
+    friction: F,
+    reference: R,
+    mut sources: NoiseLanes<'_>,
+    recorders: &mut [Rec],
+    grid: Option<&TimeGrid>,
+) -> Vec<(Metrics, Status)> {
+    let runs = ps.len();
+    let p0 = &ps[0];
+    let h = p0.h;
+    let n_steps = p0.n_steps();
+    let noisy: Vec<bool> = (0..runs).map(|i| !sources.is_off(i)).collect();
+    let any_noise = noisy.iter().any(|x| *x);
+    let sampled = p0.mode == Mode::Sampled;
+    let steps_per_control = p0.steps_per_control();
+    let control_period = T::splat(steps_per_control as f64 * h);
+
+    let mut cl =
+        ClosedLoop { grid, step: 0, plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };
+    let mut acc = MetricsLanes::<T>::new(per_lane(ps, |p| p.t_event), per_lane(ps, |p| p.sigma_band), per_lane(ps, |p| p.s_band));
+    let mut y = State::new(per_lane(ps, |p| p.x1_0), per_lane(ps, |p| p.x2_0), T::splat(0.0));
+    let mut next_noise = 0usize;
+    let nan = T::splat(f64::NAN);
+    let mut last_rates = ControlRates { z_dot: T::splat(0.0), s: nan, sigma: nan };
+    let mut status = vec![Status::Completed; runs];
+    let mut alive = vec![true; runs];
+    let mut n_alive = runs;
+    let x1_max: T = per_lane(ps, |p| p.x1_max);
+    let mut alive_mask = T::mask_from_fn(|i| i < runs);
+    let mut drawn = vec![[0.0f64; 2]; runs]; // this step's noise, one row per run
+
+    for n in 0..=n_steps {
+        let t = n as f64 * h;
+        cl.step = n;
+        if n % STOP_CHECK_STEPS == 0 && n > 0 && !recorders.iter_mut().fold(true, |go, r| r.keep_going() && go) {
+            for i in (0..runs).filter(|&i| alive[i]) {
+                status[i] = Status::Stopped { t };
+            }
+            break;
+        }
+        if any_noise {
+            let k = sample_index(t, p0.noise_period);
+            while next_noise <= k {
+                sources.next_samples(next_noise, &mut drawn);
+                if Rec::RECORDS {
+                    for i in (0..runs).filter(|&i| noisy[i]) {
+                        recorders[i].record_noise(next_noise, drawn[i]);
+                    }
+                }
+                cl.noise = [T::from_fn(|i| drawn[i.min(runs - 1)][0]), T::from_fn(|i| drawn[i.min(runs - 1)][1])];
+                next_noise += 1;
+            }
+        }
+        if sampled && n % steps_per_control == 0 {
+            cl.held_u = None;
+            let control = cl.evaluate(t, &y);
+            cl.held_u = Some(control.u);
+            last_rates = control.rates;
+            y[2] += control_period * control.rates.z_dot;
+        }
+        let ev = cl.evaluate(t, &y);
+        let rates = if sampled { last_rates } else { ev.rates };
+        // Finiteness and the bound are tested before anything clamps: a NaN fails `<=`.
+        let healthy = T::and(T::and(ev.u.is_finite(), ev.accel.is_finite()), T::and(y[2].is_finite(), y[0].abs().le(x1_max)));
+        if T::any(T::and(alive_mask, T::not(healthy))) {
+            for i in 0..runs {
+                if !alive[i] || T::mask_lane(healthy, i) {
+                    continue;
+                }
+                status[i] = Status::Diverged { t };
+                alive[i] = false;
+                n_alive -= 1;
+            }
+            alive_mask = T::mask_from_fn(|i| i < runs && alive[i]);
+        }
+        let e1 = y[0] - ev.reference.x1d;
+        if Rec::RECORDS {
+            for i in (0..runs).filter(|&i| alive[i]) {
+                let r = &ev.reference;
+                let reference =
+                    ReferenceSample { x1d: r.x1d.lane(i), x2d: r.x2d.lane(i), x2d_dot: r.x2d_dot.lane(i), x2d_ddot: r.x2d_ddot.lane(i) };
+                let (x1, s, sigma) = (y[0].lane(i), rates.s.lane(i), rates.sigma.lane(i));
+                recorders[i].record(&Sample {
+                    t,
+                    x1,
+                    x2: y[1].lane(i),
+                    u: ev.u.lane(i),
+                    reference,
+                    e1: e1.lane(i),
+                    s,
+                    sigma,
+                    accel: ev.accel.lane(i),
+                });
+            }
+        }
+        acc.push_lanes(t, e1, ev.u, rates.s, rates.sigma, alive_mask);
+        if n_alive == 0 || n == n_steps {
+            break;
+        }
+        let y_next = bs3_step_with_k1(&mut cl, t, &y, h, &ev.dy);
+        let finite = T::and(y_next[0].is_finite(), T::and(y_next[1].is_finite(), y_next[2].is_finite()));
+        if T::any(T::and(alive_mask, T::not(finite))) {
+            for i in 0..runs {
+                if !alive[i] || T::mask_lane(finite, i) {
+                    continue;
+                }
+                status[i] = Status::Diverged { t: (n + 1) as f64 * h };
+                alive[i] = false;
+                n_alive -= 1;
+            }
+            alive_mask = T::mask_from_fn(|i| i < runs && alive[i]);
+        }
+        y = y_next;
+    }
+    (0..runs).map(|i| (acc.finish_lane(i, status[i] == Status::Completed), status[i])).collect()
+}

@@ -1,0 +1,211 @@
+//! `SweepEngine`: a checked sweep whose ranges of runs Python asks for, chunk by chunk.
+
+use std::sync::{Arc, Mutex};
+
+use ftsmc_core::sweep::{Axis, AxisValue, RunStatus, Sweep};
+use ftsmc_core::{Error, Metrics};
+use numpy::PyArray1;
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyInt};
+
+use crate::convert::params_dict;
+use crate::detach::detached;
+use crate::errors::{parameter_error, simulation_error};
+
+/// A checked sweep, ready to run ranges of run indices (see `ftsmc.sweep`).
+#[pyclass(module = "ftsmc._core", frozen)]
+pub struct SweepEngine {
+    sweep: Sweep,
+    pool: Mutex<Option<(usize, Arc<rayon::ThreadPool>)>>,
+}
+
+impl SweepEngine {
+    /// The engine of a checked sweep. The test-only environment variable
+    /// `FTSMC_TEST_PANIC_AT_RUN=i` makes run i panic, to prove panics become exceptions.
+    fn new(mut sweep: Sweep) -> Self {
+        sweep.panic_at = std::env::var("FTSMC_TEST_PANIC_AT_RUN").ok().and_then(|v| v.parse().ok());
+        SweepEngine { sweep, pool: Mutex::new(None) }
+    }
+
+    fn pool(&self, py: Python<'_>, threads: usize) -> PyResult<Arc<rayon::ThreadPool>> {
+        let mut guard = self.pool.lock().map_err(|_| simulation_error(py, "thread pool lock poisoned".into()))?;
+        if let Some((n, pool)) = guard.as_ref() {
+            if *n == threads {
+                return Ok(pool.clone());
+            }
+        }
+        let pool = Arc::new(
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .map_err(|e| simulation_error(py, format!("cannot start {threads} threads: {e}")))?,
+        );
+        *guard = Some((threads, pool.clone()));
+        Ok(pool)
+    }
+}
+
+#[pymethods]
+impl SweepEngine {
+    /// `SweepEngine.from_json(text)`: a spec given as JSON (a dict from Python).
+    #[staticmethod]
+    fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let sweep = Sweep::from_json(text).map_err(|e| parameter_error(py, e))?;
+        Ok(SweepEngine::new(sweep))
+    }
+
+    /// `SweepEngine.from_toml(text)`: a spec in the TOML format.
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, text: &str) -> PyResult<Self> {
+        let sweep = Sweep::from_toml(text).map_err(|e| parameter_error(py, e))?;
+        Ok(SweepEngine::new(sweep))
+    }
+
+    /// The spec in canonical form (JSON text): what a sweep's output store is keyed by.
+    #[getter]
+    fn canonical_json(&self) -> String {
+        self.sweep.canonical_json()
+    }
+
+    /// Number of runs.
+    #[getter]
+    fn n_runs(&self) -> u64 {
+        self.sweep.n_runs
+    }
+
+    /// Number of sample points.
+    #[getter]
+    fn n_points(&self) -> u64 {
+        self.sweep.n_points
+    }
+
+    /// Axis names, in order.
+    #[getter]
+    fn axis_names(&self) -> Vec<String> {
+        self.sweep.names.clone()
+    }
+
+    /// For each axis, the option names of a choice axis, or None for a numeric one.
+    #[getter]
+    fn axis_options(&self) -> Vec<Option<Vec<String>>> {
+        self.sweep.axes.iter().map(|a| if let Axis::Choices(o) = a { Some(o.clone()) } else { None }).collect()
+    }
+
+    /// Controller names (laws or named instances), in the order of their codes.
+    #[getter]
+    fn controllers(&self) -> Vec<String> {
+        self.sweep.controllers.iter().map(|c| c.name.clone()).collect()
+    }
+
+    /// The sweep's seed.
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.sweep.spec.seed
+    }
+
+    /// The base paper run.
+    #[getter]
+    fn run(&self) -> String {
+        self.sweep.spec.run.clone()
+    }
+
+    /// `config(i) -> (params, law, noise_key)`: what run i is: its full parameters (the
+    /// controller instance's overrides included), its law and its noise key. `index` may be
+    /// any object: a bool, a non-int, or an int outside `0 <= index < n_runs` is refused naming `index`.
+    fn config<'py>(&self, py: Python<'py>, i: &Bound<'py, PyAny>) -> PyResult<(Bound<'py, PyDict>, &'static str, u64)> {
+        let n = self.sweep.n_runs;
+        let allowed = format!("an integer 0 <= index < n_runs = {n}");
+        if i.is_instance_of::<PyBool>() || !i.is_instance_of::<PyInt>() {
+            let got = format!("{} {i}", i.get_type().name().map(|n| n.to_string()).unwrap_or_default());
+            return Err(parameter_error(py, Error::WrongType { name: "index".into(), expected: allowed, got }));
+        }
+        let index = match i.extract::<i128>() {
+            Ok(k) if (0..n as i128).contains(&k) => k as u64,
+            _ => return Err(parameter_error(py, Error::OutOfRange { name: "index".into(), value: i.extract::<f64>().unwrap_or(f64::NAN), allowed })),
+        };
+        let c = self.sweep.config(index).map_err(|e| parameter_error(py, e))?;
+        Ok((params_dict(py, &c.params)?, c.law.name(), c.noise_key))
+    }
+
+    /// `instances() -> list[tuple[name, law, dict]]`: each controller compared, its law and its
+    /// overrides of the base configuration (the base's full parameters are `config`'s).
+    fn instances<'py>(&self, py: Python<'py>) -> PyResult<Vec<(String, &'static str, Bound<'py, PyDict>)>> {
+        let mut out = Vec::new();
+        for c in &self.sweep.controllers {
+            let set = PyDict::new(py);
+            for (k, v) in &c.set {
+                match v {
+                    ftsmc_core::Value::Real(x) => set.set_item(k, x)?,
+                    ftsmc_core::Value::Choice(s) => set.set_item(k, s)?,
+                }
+            }
+            out.push((c.name.clone(), c.law.name(), set));
+        }
+        Ok(out)
+    }
+
+    /// `run_range(start, end, threads) -> dict` of numpy columns for runs start..end.
+    fn run_range<'py>(&self, py: Python<'py>, start: u64, end: u64, threads: usize) -> PyResult<Bound<'py, PyDict>> {
+        let end = end.min(self.sweep.n_runs);
+        if start > end {
+            return Err(parameter_error(py, Error::out_of_range("start", start as f64, format!("0 <= start <= {end}"))));
+        }
+        if threads == 0 {
+            return Err(parameter_error(py, Error::out_of_range("threads", 0.0, "an integer >= 1")));
+        }
+        let pool = self.pool(py, threads)?;
+        let sweep = &self.sweep;
+        let rows = detached(
+            py,
+            &format!(" (runs {start}..{end})"),
+            |stop| sweep.run_range_until(start, end, &pool, stop),
+            |py, e| {
+                let err = simulation_error(py, e.to_string());
+                let _ = err.value(py).setattr("run_index", e.index);
+                err
+            },
+        )?;
+        let n = rows.len();
+        let out = PyDict::new(py);
+        out.set_item("index", PyArray1::from_vec(py, rows.iter().map(|r| r.index).collect()))?;
+        out.set_item("point", PyArray1::from_vec(py, rows.iter().map(|r| r.point).collect()))?;
+        out.set_item("noise_seed", PyArray1::from_vec(py, rows.iter().map(|r| r.noise_seed).collect()))?;
+        out.set_item("controller", PyArray1::from_vec(py, rows.iter().map(|r| r.controller as u16).collect()))?;
+        for (a, (name, axis)) in self.sweep.names.iter().zip(&self.sweep.axes).enumerate() {
+            match axis {
+                Axis::Choices(options) => {
+                    let codes: Vec<u8> = rows
+                        .iter()
+                        .map(|r| match &r.values[a] {
+                            AxisValue::Choice(s) => options.iter().position(|o| o == s).unwrap_or(0) as u8,
+                            AxisValue::Real(_) => 0,
+                        })
+                        .collect();
+                    out.set_item(name, PyArray1::from_vec(py, codes))?;
+                }
+                _ => {
+                    let xs: Vec<f64> = rows.iter().map(|r| if let AxisValue::Real(x) = r.values[a] { x } else { f64::NAN }).collect();
+                    out.set_item(name, PyArray1::from_vec(py, xs))?;
+                }
+            }
+        }
+        let status: Vec<u8> = rows.iter().map(|r| r.status.code()).collect();
+        let t_div: Vec<f64> = rows.iter().map(|r| if let RunStatus::Diverged(t) = r.status { t } else { f64::NAN }).collect();
+        out.set_item("status", PyArray1::from_vec(py, status))?;
+        out.set_item("t_diverged", PyArray1::from_vec(py, t_div))?;
+        out.set_item("step_ratio", PyArray1::from_vec(py, rows.iter().map(|r| r.step_ratio).collect::<Vec<f64>>()))?;
+        let metrics = PyDict::new(py);
+        for (m, name) in Metrics::NAMES.iter().enumerate() {
+            metrics.set_item(*name, PyArray1::from_vec(py, rows.iter().map(|r| r.metrics[m]).collect::<Vec<f64>>()))?;
+        }
+        out.set_item("metrics", metrics)?;
+        let messages = PyDict::new(py);
+        for (k, r) in rows.iter().enumerate().filter(|(_, r)| !r.message.is_empty()) {
+            messages.set_item(k, &r.message)?;
+        }
+        out.set_item("messages", messages)?;
+        out.set_item("rows", n)?;
+        Ok(out)
+    }
+}
+
