@@ -24,7 +24,9 @@ fn build_parameter_error(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
     kwargs.set_item("value", value)?;
     kwargs.set_item("allowed", allowed)?;
     match e {
-        Error::UnknownParameter { suggestions, .. } | Error::UnknownChoice { suggestions, .. } => kwargs.set_item("suggestions", suggestions)?,
+        Error::UnknownParameter { suggestions, .. } | Error::UnknownChoice { suggestions, .. } => {
+            kwargs.set_item("suggestions", suggestions)?
+        }
         Error::Syntax { line, col, .. } => {
             kwargs.set_item("line", line)?;
             kwargs.set_item("col", col)?;
@@ -36,7 +38,8 @@ fn build_parameter_error(py: Python<'_>, e: &Error) -> PyResult<PyErr> {
 
 /// A `ftsmc._errors.SimulationError` (a `RuntimeError`): a failure inside the engine.
 pub fn simulation_error(py: Python<'_>, message: String) -> PyErr {
-    let build = || -> PyResult<PyErr> { Ok(PyErr::from_value(py.import("ftsmc._errors")?.getattr("SimulationError")?.call1((message.clone(),))?)) };
+    let build =
+        || -> PyResult<PyErr> { Ok(PyErr::from_value(py.import("ftsmc._errors")?.getattr("SimulationError")?.call1((message.clone(),))?)) };
     build().unwrap_or_else(|e| e)
 }
 

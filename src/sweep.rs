@@ -121,7 +121,12 @@ impl SweepEngine {
         }
         let index = match i.extract::<i128>() {
             Ok(k) if (0..n as i128).contains(&k) => k as u64,
-            _ => return Err(parameter_error(py, Error::OutOfRange { name: "index".into(), value: i.extract::<f64>().unwrap_or(f64::NAN), allowed })),
+            _ => {
+                return Err(parameter_error(
+                    py,
+                    Error::OutOfRange { name: "index".into(), value: i.extract::<f64>().unwrap_or(f64::NAN), allowed },
+                ))
+            }
         };
         let c = self.sweep.config(index).map_err(|e| parameter_error(py, e))?;
         Ok((params_dict(py, &c.params)?, c.law.name(), c.noise_key))
@@ -208,4 +213,3 @@ impl SweepEngine {
         Ok(out)
     }
 }
-

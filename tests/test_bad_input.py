@@ -79,7 +79,7 @@ def run_simulate(overrides: dict) -> None:
     assert r.status in ("completed", "diverged")
     event(f"run {r.status}")
     for w in caught:
-        assert issubclass(w.category, RuntimeWarning) and "too large for these FTSMC gains" in str(w.message), str(w.message)
+        assert issubclass(w.category, RuntimeWarning) and "too large for these ftsmc gains" in str(w.message), str(w.message)
         event("stiffness RuntimeWarning")
 
 

@@ -2,8 +2,8 @@
 //! streams at each SIMD level, and the draw a sweep shares between its controllers
 //! (`standard_normals`, then read back scaled by a batch)
 //! (`cargo run --release -p ftsmc-core --example noise_speed`).
-use ftsmc_core::noise::{NoiseLanes, NoiseSource, NormalStream};
 use ftsmc_core::lanes::SimdLevel;
+use ftsmc_core::noise::{NoiseLanes, NoiseSource, NormalStream};
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(3_200_000);

@@ -39,8 +39,8 @@ pub mod theory;
 /// (and with [`noise::NOISE_STREAM`] for the noise).
 pub const ENGINE_VERSION: &str = env!("CARGO_PKG_VERSION");
 
+pub use controller::ControllerKind;
 pub use error::Error;
 pub use metrics::{ErrorWindow, Metrics};
-pub use controller::ControllerKind;
 pub use params::{PaperRun, Params, Value, VOCABULARY};
 pub use simulate::{run_with, simulate, NoiseInput, Simulation, Status, Trajectory};

@@ -91,7 +91,11 @@ impl Metrics {
         MetricSpec { name: "u_max_abs", unit: "m", doc: "max |u|" },
         MetricSpec { name: "u_total_variation", unit: "m", doc: "total variation sum |u_n - u_(n-1)|, the chattering measure" },
         MetricSpec { name: "sigma_entry", unit: "s", doc: "first time |sigma| <= sigma_band (+inf if never; NaN for a law without sigma)" },
-        MetricSpec { name: "sigma_settle", unit: "s", doc: "time after which |sigma| <= sigma_band to the end (+inf if the last sample is outside)" },
+        MetricSpec {
+            name: "sigma_settle",
+            unit: "s",
+            doc: "time after which |sigma| <= sigma_band to the end (+inf if the last sample is outside)",
+        },
         MetricSpec { name: "sigma_settle_pre", unit: "s", doc: "the same over [0, t_event) only" },
         MetricSpec { name: "s_settle", unit: "s", doc: "time after which |s| <= s_band to the end" },
         MetricSpec { name: "finite", unit: "-", doc: "1 if the run stayed finite to its end, else 0" },

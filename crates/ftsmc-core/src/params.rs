@@ -412,7 +412,6 @@ impl PaperRun {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,8 +4,8 @@
 //! χ ≥ 0.5 and η ≥ 0.5: see tests/test_finite_time.py for why the band needs them.
 
 use ftsmc_core::params::{PaperRun, Params};
-use ftsmc_core::ControllerKind;
 use ftsmc_core::theory::{s_band, sigma_band, t_s, t_sigma};
+use ftsmc_core::ControllerKind;
 use ftsmc_core::{simulate, NoiseInput, Status};
 use proptest::prelude::*;
 

@@ -118,7 +118,7 @@ pub fn step_rate(p: &Params) -> Option<StepRate> {
     let (surface, clamp) = ((p.c1 / p.c2).abs(), p.mu * p.eta * pow(p.s_min, p.eta - 1.0));
     Some(StepRate {
         rate: surface + p.lam + clamp,
-        terms: format!("|c1/c2| + lam + mu*eta*s_min^(eta-1) = {surface:.4} + {:.4} + {clamp:.4}", p.lam),
+        terms: format!("|c1/c2| + lam + mu*eta*s_min^(eta-1) = {surface:.4e} + {:.4e} + {clamp:.4e}", p.lam),
     })
 }
 

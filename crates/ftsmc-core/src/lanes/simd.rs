@@ -7,7 +7,7 @@
 //! claims an instruction set this CPU lacks. The numbers are the same at every level;
 //! only the speed differs.
 
-use super::{Pair, Real, F64x8};
+use super::{F64x8, Pair, Real};
 
 /// The widest instruction set the batch path uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]

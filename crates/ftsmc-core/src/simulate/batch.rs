@@ -5,7 +5,7 @@
 use crate::controller::ControllerKind;
 use crate::error::Error;
 use crate::grid::TimeGrid;
-use crate::lanes::{Pair, Real, SimdLevel, F64x8};
+use crate::lanes::{F64x8, Pair, Real, SimdLevel};
 use crate::metrics::Metrics;
 use crate::noise::NoiseLanes;
 use crate::params::Params;
@@ -125,4 +125,3 @@ unsafe fn dispatch_avx2<Rec: Recorder>(
 ) -> Vec<(Metrics, Status)> {
     dispatch::<F64x8, Rec>(ps, controller, sources, recorders, grid)
 }
-

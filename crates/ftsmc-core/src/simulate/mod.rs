@@ -247,4 +247,3 @@ pub fn simulate(p: &Params, controller: ControllerKind, noise: NoiseInput<'_>) -
     let (metrics, status) = run_with(p, controller, noise, &mut trajectory)?;
     Ok(Simulation { trajectory, metrics, status })
 }
-

@@ -410,7 +410,17 @@ fn row(i: u64, c: RunConfig, outcome: Result<(Metrics, Status), String>) -> Row 
         Err(e) => (RunStatus::Invalid, none, e),
     };
     let step_ratio = (c.law.info().step_rate)(&c.params).map_or(f64::NAN, |r| c.params.h * r.rate);
-    Row { index: i, point: c.point, noise_seed: c.noise_seed, controller: c.controller, values: c.values, status, metrics, message, step_ratio }
+    Row {
+        index: i,
+        point: c.point,
+        noise_seed: c.noise_seed,
+        controller: c.controller,
+        values: c.values,
+        status,
+        metrics,
+        message,
+        step_ratio,
+    }
 }
 
 #[cfg(test)]
@@ -499,7 +509,14 @@ mod tests {
             ("controllers = []", "controllers"),
             ("[[axes]]\nname = \"m_c\"\nlinspace = [1, 2, 2.5]", "axes[0] (m_c)"),
             ("[[axes]]\nname = \"m_c\"\nvalues = [1]\nuniform = [1, 2]", "axes[0] (m_c)"),
-            ("bogus = 1", "toml"),
+            ("bogus = 1", "bogus"),
+            // An interval whose width overflows drew inf and panicked in `config` (issue 10).
+            ("samples = 4\n[[axes]]\nname = \"d_amp\"\nuniform = [-1e308, 1e308]", "axes[0] (d_amp)"),
+            ("samples = 4\n[[axes]]\nname = \"x1_0\"\nlhs = [-1.5e308, 1.5e308]", "axes[0] (x1_0)"),
+            ("samples = 4\n[[axes]]\nname = \"kp\"\nsobol = [-1e308, 1e308]", "axes[0] (kp)"),
+            ("controllers = [{ name = \"a\", law = \"ftsmc\", set = { chii = 1 } }]", "chii"),
+            ("controllers = [\"ftsmc\", { name = \"ftsmc\", law = \"ftsmc\" }]", "controllers[1]"),
+            ("samples = 2\ncontrollers = [{ name = \"a\", law = \"ftsmc\", set = { chi = 1 } }]\n[[axes]]\nname = \"chi\"\nuniform = [1, 2]", "controllers[0] (a)"),
             ("samples = 1099511627776\n[[axes]]\nname = \"m_c\"\nuniform = [1, 2]", "samples"),
             ("samples = 4\n[[axes]]\nname = \"c2\"\nuniform = [-0.1, 0.1]", "c2"),
             // Found by cargo fuzz: an empty name was reported as the parameter ``.
@@ -510,5 +527,69 @@ mod tests {
             let err = Sweep::from_toml(text).unwrap_err();
             assert_eq!(err.parameter(), field, "{text}: {err}");
         }
+    }
+
+    /// A TOML error cites the line and column of the TOML file and its table (it once cited
+    /// "line 1 column 100" of an internal JSON).
+    #[test]
+    fn toml_errors_cite_line_and_column_of_the_file() {
+        let text = "run = \"noisy\"\nseeds = 1\n\n[set]\nchi = = 3\n";
+        match Sweep::from_toml(text).unwrap_err() {
+            Error::Syntax { field, context, line, col, .. } => {
+                assert_eq!((field.as_str(), line, col), ("toml", 5, 7));
+                assert!(context.contains("[set]"), "{context}");
+            }
+            e => panic!("not a syntax error: {e}"),
+        }
+        let text = "samples = 2\n[[axes]]\nname = \"m_c\"\nuniform = [1, 2]\n[[axes]]\nname = \"mu_s\"\nuniform = [0.1, ]]\n";
+        match Sweep::from_toml(text).unwrap_err() {
+            Error::Syntax { line, context, .. } => assert_eq!((line, context.as_str()), (7, " (table axes[1])")),
+            e => panic!("not a syntax error: {e}"),
+        }
+    }
+
+    /// Spec floats round-trip exactly: a grid value reaches the run bit for bit (serde_json
+    /// without `float_roundtrip` moved 1 in 7 random values by an ulp).
+    #[test]
+    fn spec_floats_reach_the_run_exactly() {
+        let xs = [0.1f64, 0.6000000000000001, 1.0 / 3.0, 2.2250738585072014e-308, 0.9999999999999999, 123456.78901234567];
+        let values: Vec<String> = xs.iter().map(|x| format!("{x:?}")).collect();
+        let json = format!(r#"{{"controllers": ["pid"], "axes": [{{"name": "x1_0", "values": [{}]}}]}}"#, values.join(", "));
+        let s = Sweep::from_json(&json).unwrap();
+        for (i, x) in xs.iter().enumerate() {
+            assert_eq!(s.config(i as u64).unwrap().params.x1_0.to_bits(), x.to_bits(), "{x:?}");
+        }
+        let canonical = Sweep::from_json(&s.canonical_json()).unwrap();
+        assert_eq!(canonical.canonical_json(), s.canonical_json());
+    }
+
+    /// A dict, its TOML, `1` or `1.0`, and an explicitly written default give one canonical spec.
+    #[test]
+    fn canonical_json_is_the_specs_meaning() {
+        let toml = "run = \"noisy\"\n[set]\nt_end = 40\n";
+        let a = Sweep::from_toml(toml).unwrap().canonical_json();
+        let b = Sweep::from_json(r#"{"run": "noisy", "set": {"t_end": 40.0}, "seeds": 1, "seed": 0, "controllers": ["ftsmc", "pid"]}"#)
+            .unwrap();
+        assert_eq!(a, b.canonical_json());
+        let c = Sweep::from_json(r#"{"run": "noisy", "set": {"t_end": 41.0}}"#).unwrap();
+        assert_ne!(a, c.canonical_json());
+    }
+
+    /// A named instance runs its own gains on the same draws and noise as the law by name.
+    #[test]
+    fn instances_share_draws_and_noise_and_set_their_gains() {
+        let s = Sweep::from_toml(
+            "samples = 3\ncontrollers = [\"ftsmc\", { name = \"ftsmc_chi10\", law = \"ftsmc\", set = { chi = 10 } }]\n[set]\nt_end = 1.0\n[[axes]]\nname = \"m_c\"\nuniform = [0.6, 1.2]\n",
+        )
+        .unwrap();
+        assert_eq!(s.controller_names(), ["ftsmc", "ftsmc_chi10"]);
+        let (a, b) = (s.config(0).unwrap(), s.config(1).unwrap());
+        assert_eq!((a.law, b.law), (ControllerKind::Ftsmc, ControllerKind::Ftsmc));
+        assert_eq!((a.params.chi, b.params.chi), (2.0, 10.0));
+        assert_eq!((a.params.m_c, a.noise_key), (b.params.m_c, b.noise_key));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let rows = s.run_range(0, s.n_runs, &pool).unwrap();
+        assert_eq!(rows.iter().map(|r| r.controller).collect::<Vec<_>>(), [0, 1, 0, 1, 0, 1]);
+        assert_ne!(rows[0].metrics, rows[1].metrics, "chi = 10 changes the run");
     }
 }

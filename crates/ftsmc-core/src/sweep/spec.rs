@@ -165,7 +165,6 @@ pub enum AxisValue {
     Choice(String),
 }
 
-
 /// The fields of a sweep spec, of one of its axes and of a controller instance.
 const SPEC_FIELDS: &[&str] = &["run", "set", "controllers", "seeds", "samples", "seed", "axes"];
 const AXIS_FIELDS: &[&str] = &["name", "values", "linspace", "logspace", "uniform", "loguniform", "normal", "lhs", "sobol"];
@@ -181,8 +180,13 @@ impl SweepSpec {
 
     /// Parse a JSON spec (a dict from Python). Errors cite the line and column of `text`.
     pub fn from_json(text: &str) -> Result<SweepSpec, Error> {
-        let syntax =
-            |e: serde_json::Error| Error::Syntax { field: "spec".into(), context: String::new(), line: e.line(), col: e.column(), reason: e.to_string() };
+        let syntax = |e: serde_json::Error| Error::Syntax {
+            field: "spec".into(),
+            context: String::new(),
+            line: e.line(),
+            col: e.column(),
+            reason: e.to_string(),
+        };
         check_field_names(&serde_json::from_str(text).map_err(syntax)?)?;
         serde_json::from_str(text).map_err(syntax)
     }
@@ -503,4 +507,3 @@ fn grid_count(field: &str, num: f64) -> Result<usize, Error> {
     }
     Ok(num as usize)
 }
-
