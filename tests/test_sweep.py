@@ -13,7 +13,7 @@ import pytest
 
 import ftsmc
 from conftest import interrupt_after
-from ftsmc import sweeps as sweep_module
+from ftsmc import store as store_module
 
 SPEC = {
     "run": "noisy_mass",
@@ -126,7 +126,7 @@ def test_parquet_output_equals_memory_and_resumes(tmp_path, monkeypatch):
 
     # Interrupt after three chunks, then resume: same rows as the uninterrupted sweep.
     out2 = tmp_path / "r2.parquet"
-    real_write = sweep_module._Parts.write
+    real_write = store_module.Store.write
     calls = {"n": 0}
 
     def failing_write(self, a, b, table):
@@ -135,11 +135,11 @@ def test_parquet_output_equals_memory_and_resumes(tmp_path, monkeypatch):
         calls["n"] += 1
         real_write(self, a, b, table)
 
-    monkeypatch.setattr(sweep_module._Parts, "write", failing_write)
+    monkeypatch.setattr(store_module.Store, "write", failing_write)
     with pytest.raises(KeyboardInterrupt):
         ftsmc.sweep(SPEC, out=out2, chunk_size=7)
     assert not out2.exists() and len(list((tmp_path / "r2.parquet.parts").glob("part-*.parquet"))) == 3
-    monkeypatch.setattr(sweep_module._Parts, "write", real_write)
+    monkeypatch.setattr(store_module.Store, "write", real_write)
     ftsmc.sweep(SPEC, out=out2, chunk_size=11)
     frames_equal(base, pd.read_parquet(out2))
 

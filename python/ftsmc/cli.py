@@ -92,6 +92,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", default=None, help="address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--fresh", action="store_true", help="discard an unfinished sweep at --out instead of resuming it")
+    sw.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a file at --out that is not this sweep's finished result (another spec's, a CSV, ...) once this sweep has finished, "
+        "and discard another spec's unfinished chunks in --out.parts",
+    )
 
     sm = sub.add_parser(
         "summarize",
@@ -152,7 +158,7 @@ def _sweep(args: argparse.Namespace) -> int:
         client = Client(args.scheduler)
     started = time.perf_counter()
     try:
-        sweep(spec, threads=args.threads, out=args.out, client=client, progress=False if args.no_progress else None, resume=not args.fresh)
+        sweep(spec, threads=args.threads, out=args.out, client=client, progress=False if args.no_progress else None, resume=not args.fresh, overwrite=args.overwrite)
     except KeyboardInterrupt:
         print("ftsmc: interrupted; run the same command again to resume", file=sys.stderr)
         return 130

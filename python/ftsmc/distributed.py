@@ -1,7 +1,7 @@
 """Running a sweep's chunks on a Dask cluster (``dask.distributed``).
 
 Each chunk of run indices is one task. A worker builds the engine from the
-spec's JSON (once per process), runs the chunk with the Rust engine on its
+spec's canonical JSON (``SweepSpec.to_json()``, once per process), runs the chunk with the Rust engine on its
 threads, and returns an Arrow record batch. The client takes the results in
 run order, so the rows are identical to a local run.
 """
@@ -21,29 +21,21 @@ def _engine(spec_json: str) -> Any:
 
 def run_chunk(spec_json: str, start: int, end: int, threads: int = 1) -> Any:
     """Run runs ``start..end`` of the sweep and return them as a ``pyarrow.RecordBatch``."""
-    from ftsmc.sweeps import _columns, _to_arrow
+    from ftsmc.rows import columns, to_arrow
 
     engine = _engine(spec_json)
-    table = _to_arrow(_columns(engine, engine.run_range(start, end, threads)))
+    table = to_arrow(columns(engine, engine.run_range(start, end, threads)))
     return table.combine_chunks().to_batches()[0] if table.num_rows else table.to_batches()
-
-
-def _batch_columns(batch: Any) -> dict[str, Any]:
-    if isinstance(batch, list):  # an empty chunk
-        return {}
-    cols = {}
-    for name, column in zip(batch.schema.names, batch.columns):
-        values = column.to_numpy(zero_copy_only=False)
-        cols[name] = values.astype(object) if column.type == "string" else values
-    return cols
 
 
 def run_on_cluster(client: Any, spec_json: str, ranges: list[tuple[int, int]]) -> Iterator[tuple[int, int, dict[str, Any]]]:
     """Submit every range as a task; yield ``(start, end, columns)`` in run order."""
+    from ftsmc.rows import batch_columns
+
     futures = [client.submit(run_chunk, spec_json, a, b, 1, pure=False) for a, b in ranges]
     try:
         for (a, b), fut in zip(ranges, futures):
-            yield a, b, _batch_columns(fut.result())
+            yield a, b, batch_columns(fut.result())
     finally:
         for fut in futures:
             fut.cancel()

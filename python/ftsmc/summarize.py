@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import operator
 import re
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,17 +31,14 @@ def parse_threshold(text: str) -> tuple[str, str, float]:
 
 
 def read_rows(path: str) -> Any:
-    """A sweep's Parquet file as a DataFrame (an unfinished sweep's finished chunks, with a warning)."""
-    import pandas as pd
+    """A sweep's rows as a DataFrame: its Parquet file, or an unfinished sweep's verified chunks with a warning.
 
-    from ftsmc.sweeps import read_sweep
+    It reads as :func:`ftsmc.read_sweep` does (and warns as it does of another
+    sweep's unfinished chunks beside a finished file); errors name ``results``.
+    """
+    from ftsmc.store import read
 
-    if not Path(path).exists():
-        return read_sweep(path)
-    try:
-        return pd.read_parquet(path)
-    except (OSError, ValueError) as exc:
-        raise parameter_error("results", path, f"a readable Parquet file of sweep rows ({exc})") from None
+    return read(path, name="results")
 
 
 def summary_text(df: Any, thresholds: list[tuple[str, str, float]]) -> str:
