@@ -101,6 +101,8 @@ def kill_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
         assert ftsmc.sweep(KILL_SPEC, out=out, threads=1, chunk_size=CHUNK) == out  # resume
         resumed = pd.read_parquet(out)
         assert not parts_dir(out).exists()
+        # Nothing of ours is left beside it: no temporary merge file, no half-made folder.
+        assert [n for n in os.listdir(tmp_path) if n.startswith(f".{out.name}.")] == []
         same = (resumed.reset_index(drop=True) == reference.reset_index(drop=True)) | (resumed.isna() & reference.isna())
         rows_lost += int(len(reference) - same.all(axis=1).sum()) + abs(len(reference) - len(resumed))
         frames_equal(reference, resumed)

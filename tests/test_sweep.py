@@ -1,11 +1,13 @@
 """Sweeps: determinism across threads and chunks, rerun, outputs, Parquet resume, Ctrl-C, Dask."""
 
+import json
 import os
 import subprocess
 import sys
 import textwrap
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -276,3 +278,70 @@ def test_max_seconds_stops_cleanly_and_says_how_far(tmp_path):
     for bad in (0, -1.0, float("nan"), float("inf"), "1", True):
         with pytest.raises(ftsmc.ParameterError, match="max_seconds"):
             ftsmc.sweep(SPEC, max_seconds=bad)
+
+
+def test_rerun_refuses_a_bad_index_with_the_documented_error():
+    for bad in (-1, N_RUNS, 2**64, 2**64 + 5, -(2**70)):
+        with pytest.raises(ftsmc.OutOfRangeError, match=f"0 <= index < {N_RUNS}") as info:
+            ftsmc.rerun(SPEC, bad)
+        assert info.value.parameter == "index"
+    for bad in (True, 1.0, "3", None, np.float64(2.0)):
+        with pytest.raises(ftsmc.WrongTypeError) as info:
+            ftsmc.rerun(SPEC, bad)
+        assert info.value.parameter == "index"
+    assert ftsmc.rerun(SPEC, np.int64(N_RUNS - 1)).controller == "pid"
+
+
+def test_sweep_spec_builds_its_engine_once_and_its_json_is_canonical():
+    spec = ftsmc.SweepSpec({"samples": 2, "axes": [{"name": "m_c", "uniform": [1, 2]}]})
+    assert spec.engine is spec.engine
+    assert spec.to_json() == spec.engine.canonical_json
+    assert json.loads(spec.to_json())["seeds"] == 1  # defaults filled in
+
+
+def test_toml_specs_are_read_without_tomllib_and_errors_name_the_file_place(tmp_path):
+    import ast
+
+    source = Path(ftsmc.sweeps.__file__).read_text()
+    imported = {a.name for n in ast.walk(ast.parse(source)) if isinstance(n, (ast.Import, ast.ImportFrom)) for a in n.names}
+    imported |= {n.module for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ImportFrom)}
+    assert "tomllib" not in imported and "tomli" not in imported  # Python 3.10 has neither
+    good = tmp_path / "s.toml"
+    good.write_text('run = "noisy"\nsamples = 3\n[set]\nt_end = 0.5\n[[axes]]\nname = "m_c"\nuniform = [0.6, 1.2]\n')
+    spec = ftsmc.SweepSpec.from_toml(good)
+    assert spec.n_runs == 6 and spec.spec["samples"] == 3 and spec.spec["seeds"] == 1  # the canonical dict
+    assert spec.to_json() == ftsmc.SweepSpec({"run": "noisy", "samples": 3, "set": {"t_end": 0.5}, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}).to_json()
+    bad = tmp_path / "bad.toml"
+    bad.write_text('run = "noisy"\nsamples = = 3\n')
+    with pytest.raises(ftsmc.SpecSyntaxError) as info:
+        ftsmc.SweepSpec.from_toml(bad)
+    assert info.value.line == 2
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b'run = "\xff\xfe"\n')
+    folder = tmp_path / "dir.toml"
+    folder.mkdir()
+    for path, reason in ((tmp_path / "missing.toml", "no such file"), (folder, "a directory"), (binary, "not UTF-8")):
+        with pytest.raises(ftsmc.UnreadableFileError, match=reason) as info:
+            ftsmc.SweepSpec.from_toml(path)
+        assert info.value.parameter == "spec" and isinstance(info.value, OSError)
+
+
+@pytest.mark.xfail(reason="sweeps.rerun needs simulation._simulate: simulation.py (not this branch's file) is to export it, issue 10")
+def test_no_module_imports_a_private_name_from_another():
+    import ast
+
+    found = []
+    for path in Path(ftsmc.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ftsmc"):
+                found += [f"{path.name}: from {node.module} import {a.name}" for a in node.names if a.name.startswith("_") and a.name != "_core"]
+    assert found == []
+
+
+def test_distributed_and_sweeps_do_not_import_each_other():
+    import ast
+
+    for name, other in (("distributed", "ftsmc.sweeps"), ("rows", "ftsmc.sweeps"), ("rows", "ftsmc.distributed"), ("store", "ftsmc.sweeps")):
+        tree = ast.parse(Path(ftsmc.__file__).with_name(f"{name}.py").read_text())
+        modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} | {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        assert other not in modules, (name, other)

@@ -896,9 +896,9 @@ def read(out: Any, *, unfinished: bool = False, name: str = "out") -> "pandas.Da
             except NotOurs:
                 m = None
             if m is not None and m.key != key:
-                mine = key.describe() if key is not None else what
+                mine = f"the finished sweep of {key.describe()}" if key is not None else what
                 warnings.warn(
-                    f"{path}: returned the finished file, {mine}, {len(frame)} rows; beside it, {str(parts)!r} holds an "
+                    f"{path}: returned {mine}, {len(frame)} rows; beside it, {str(parts)!r} holds an "
                     f"unfinished sweep of {m.key.describe()}: {m.runs_done()} of {m.key.n_runs} runs done. "
                     f"read_sweep(out, unfinished=True) reads those; running that sweep again with overwrite=True "
                     f"finishes it and replaces the file",

@@ -1,0 +1,602 @@
+"""The sweep's output store (issue 11): each finding of the issue, as a test that failed before the store."""
+
+import json
+import os
+import re
+import resource
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+import ftsmc
+from ftsmc import store
+
+#: 40 runs of 0.2 s: a sweep takes tens of milliseconds.
+SPEC = {
+    "run": "noisy_mass",
+    "controllers": ["ftsmc", "pid"],
+    "samples": 20,
+    "seed": 5,
+    "set": {"t_end": 0.2},
+    "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}],
+}
+OTHER = dict(SPEC, seed=6)
+FEWER = dict(SPEC, samples=10)
+CHUNK = 8
+_REFERENCES: dict[str, pd.DataFrame] = {}
+
+
+def reference(spec) -> pd.DataFrame:
+    key = json.dumps(spec, sort_keys=True)
+    if key not in _REFERENCES:
+        _REFERENCES[key] = ftsmc.sweep(spec, threads=1)
+    return _REFERENCES[key]
+
+
+def frames_equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    assert list(a.columns) == list(b.columns)
+    pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True), check_exact=True)
+
+
+def parts_of(out: Path) -> Path:
+    return out.with_name(out.name + ".parts")
+
+
+def unfinished(spec, out: Path, chunks: int = 1) -> None:
+    """Leave ``chunks`` finished chunks of ``spec`` at ``out`` (each call stops after one chunk)."""
+    for _ in range(chunks):
+        with pytest.warns(RuntimeWarning, match="max_seconds"):
+            assert ftsmc.sweep(spec, out=out, threads=1, chunk_size=CHUNK, max_seconds=1e-9) is None
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder``, by relative path, with its bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def listed_parts(out: Path) -> list[dict]:
+    return json.loads((parts_of(out) / store.MANIFEST).read_text())["parts"]
+
+
+# --- Data loss -------------------------------------------------------------------------------
+
+
+def test_another_specs_finished_file_is_refused_and_kept_unless_overwrite(tmp_path):
+    out = tmp_path / "r.parquet"
+    ftsmc.sweep(SPEC, out=out)
+    before = out.read_bytes()
+    with pytest.raises(ftsmc.ParameterError, match=r"holds the finished sweep of spec .*\"seed\":5.*overwrite=True") as info:
+        ftsmc.sweep(OTHER, out=out)
+    assert info.value.parameter == "out"
+    assert out.read_bytes() == before and not parts_of(out).exists()  # refused before any work
+    assert ftsmc.sweep(OTHER, out=out, overwrite=True) == out
+    frames_equal(reference(OTHER), pd.read_parquet(out))
+
+
+def test_the_same_finished_sweep_is_returned_without_being_written_again(tmp_path):
+    out = tmp_path / "r.parquet"
+    ftsmc.sweep(SPEC, out=out)
+    stat = out.stat()
+    assert ftsmc.sweep(SPEC, out=out) == out
+    assert out.stat().st_mtime_ns == stat.st_mtime_ns and out.stat().st_ino == stat.st_ino
+
+
+def test_a_csv_at_out_is_refused_as_not_a_sweep_file(tmp_path):
+    out = tmp_path / "r.parquet"
+    out.write_text("a,b\n1,2\n")
+    with pytest.raises(ftsmc.ParameterError, match="not a sweep file"):
+        ftsmc.sweep(SPEC, out=out)
+    assert out.read_text() == "a,b\n1,2\n"
+    pd.DataFrame({"x": [1, 2]}).to_parquet(out)
+    with pytest.raises(ftsmc.ParameterError, match="Parquet file of 2 rows that no ftsmc sweep wrote"):
+        ftsmc.sweep(SPEC, out=out)
+    ftsmc.sweep(SPEC, out=out, overwrite=True)
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
+def test_a_parts_folder_ftsmc_did_not_make_is_refused_and_untouched_even_with_overwrite(tmp_path):
+    out = tmp_path / "r.parquet"
+    folder = parts_of(out)
+    folder.mkdir()
+    (folder / "thesis.tex").write_text("my thesis")
+    (folder / "_spec.json").write_text(json.dumps(SPEC))  # the old layout's key: not a manifest
+    before = snapshot(tmp_path)
+    for overwrite in (False, True):
+        with pytest.raises(ftsmc.ParameterError, match=r"ftsmc did not make it \(it has no manifest.*neither adopts nor deletes"):
+            ftsmc.sweep(SPEC, out=out, overwrite=overwrite)
+        with pytest.raises(ftsmc.ParameterError, match="did not make it"):
+            ftsmc.read_sweep(out)
+    assert snapshot(tmp_path) == before
+    empty = tmp_path / "e.parquet"
+    parts_of(empty).mkdir()
+    with pytest.raises(ftsmc.ParameterError, match="no manifest"):
+        ftsmc.sweep(SPEC, out=empty)
+    assert parts_of(empty).is_dir()
+
+
+def test_the_users_own_tmp_and_other_files_beside_out_are_never_touched(tmp_path):
+    out = tmp_path / "r.parquet"
+    mine = {"r.parquet.tmp": b"user's tmp", ".r.parquet.tmp": b"hidden", "r.parquet.parts.bak": b"x", "notes.csv": b"1,2"}
+    for name, data in mine.items():
+        (tmp_path / name).write_bytes(data)
+    unfinished(SPEC, out, 2)
+    ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    assert {n: (tmp_path / n).read_bytes() for n in mine} == mine
+    assert sorted(os.listdir(tmp_path)) == sorted([*mine, "r.parquet"])
+
+
+WRITER = textwrap.dedent(
+    """
+    import sys, time, ftsmc
+    from ftsmc import store
+    real = store.Store.write
+    def slow(self, a, b, table):  # a slow sweep, so that the second writer surely meets it
+        real(self, a, b, table)
+        if a == 0:
+            print("wrote", flush=True)
+        time.sleep(0.15)
+    store.Store.write = slow
+    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
+            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
+    print("done", flush=True)
+    """
+)
+
+
+def test_a_second_writer_refuses_at_once_naming_the_first(tmp_path):
+    out = tmp_path / "r.parquet"
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(
+        'run = "noisy_mass"\ncontrollers = ["ftsmc", "pid"]\nsamples = 20\nseed = 5\n[set]\nt_end = 0.2\n'
+        '[[axes]]\nname = "m_c"\nuniform = [0.6, 1.2]\n'
+    )
+    with subprocess.Popen([sys.executable, "-c", WRITER, str(out)], stdout=subprocess.PIPE, text=True) as first:
+        assert first.stdout.readline().strip() == "wrote"
+        t0 = time.perf_counter()
+        second = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", str(cfg), "--out", str(out)], capture_output=True, text=True, timeout=60)
+        took = time.perf_counter() - t0
+        assert first.poll() is None, "the first writer was still running when the second was refused"
+        assert first.stdout.readline().strip() == "done"
+        assert first.wait(timeout=60) == 0
+    assert second.returncode == 2, second.stderr
+    assert f"another sweep is writing it now (process {first.pid} on " in second.stderr and "started 20" in second.stderr
+    assert "Traceback" not in second.stderr and "TypeError" not in second.stderr
+    assert took < 5.0  # at once: no waiting for the lock (the time is the interpreter's start)
+    frames_equal(reference(SPEC), pd.read_parquet(out))  # 40 rows, no duplicates
+    assert sorted(os.listdir(tmp_path)) == ["r.parquet", "s.toml"]
+
+
+def test_a_stale_lock_of_a_killed_writer_is_taken_over(tmp_path):
+    out = tmp_path / "r.parquet"
+    with subprocess.Popen([sys.executable, "-c", WRITER, str(out)], stdout=subprocess.PIPE, text=True) as first:
+        assert first.stdout.readline().strip() == "wrote"
+        first.send_signal(signal.SIGKILL)
+        first.wait(timeout=30)
+    lock = json.loads((parts_of(out) / store.LOCK).read_text())
+    assert lock["pid"] == first.pid  # the dead holder's record is still there
+    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
+# --- Mixed or hidden data --------------------------------------------------------------------
+
+
+def test_another_seed_or_fewer_samples_never_resume_anothers_chunks(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 2)
+    for spec, what in ((OTHER, r'"seed":5'), (FEWER, r'"samples":20')):
+        with pytest.raises(ftsmc.ParameterError, match=rf"holds an unfinished sweep of another spec: .*{what}.*16 of 40 runs done") as info:
+            ftsmc.sweep(spec, out=out, chunk_size=CHUNK)
+        assert "resume=False" not in str(info.value) and "finish it with its own spec" in str(info.value)
+    ftsmc.sweep(FEWER, out=out, chunk_size=CHUNK, overwrite=True)
+    frames_equal(reference(FEWER), pd.read_parquet(out))  # 20 rows, none of the old sweep's
+
+
+def test_an_edited_manifest_is_refused_and_a_forged_key_never_mixes_rows(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 2)
+    manifest = parts_of(out) / store.MANIFEST
+    text = manifest.read_text()
+    manifest.write_text(text[:-40])  # a half-written edit
+    with pytest.raises(ftsmc.ParameterError, match="manifest is not valid"):
+        ftsmc.sweep(SPEC, out=out)
+    # A well-formed manifest claiming another spec's key for these chunks: the chunks' own key says no.
+    d = json.loads(text)
+    d["spec"] = ftsmc.SweepSpec(OTHER).to_json()
+    manifest.write_text(json.dumps(d))
+    with pytest.warns(RuntimeWarning, match="written for another sweep") as record:
+        ftsmc.sweep(OTHER, out=out, chunk_size=CHUNK)
+    assert sum("damaged chunk" in str(w.message) for w in record) == 2
+    frames_equal(reference(OTHER), pd.read_parquet(out))
+
+
+def test_overlapping_parts_in_a_manifest_are_refused(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 1)
+    manifest = parts_of(out) / store.MANIFEST
+    d = json.loads(manifest.read_text())
+    d["parts"] = d["parts"] * 2  # the same chunk twice
+    manifest.write_text(json.dumps(d))
+    with pytest.raises(ftsmc.ParameterError, match="overlaps another"):
+        ftsmc.sweep(SPEC, out=out)
+
+
+def test_read_sweep_says_when_another_sweeps_chunks_sit_beside_a_finished_file(tmp_path):
+    out = tmp_path / "r.parquet"
+    ftsmc.sweep(SPEC, out=out)
+    with pytest.warns(RuntimeWarning, match="max_seconds"):
+        ftsmc.sweep(OTHER, out=out, overwrite=True, chunk_size=CHUNK, max_seconds=1e-9)
+    with pytest.warns(RuntimeWarning, match=r"returned the finished sweep of spec .*\"seed\":5.*unfinished sweep of spec .*\"seed\":6.*8 of 40 runs") as record:
+        frame = ftsmc.read_sweep(out)
+    assert len(record) == 1
+    frames_equal(reference(SPEC), frame)
+    with pytest.warns(RuntimeWarning, match="32 of 40 rows are missing"):
+        frames_equal(reference(OTHER).iloc[:8], ftsmc.read_sweep(out, unfinished=True))
+    from ftsmc.summarize import read_rows
+
+    with pytest.warns(RuntimeWarning, match="unfinished sweep of spec"):
+        frames_equal(reference(SPEC), read_rows(str(out)))
+    # Resuming it without overwrite: refused (the file is another spec's), its chunks kept.
+    with pytest.raises(ftsmc.ParameterError, match="the 8 finished runs of this sweep .* are kept"):
+        ftsmc.sweep(OTHER, out=out)
+    ftsmc.sweep(OTHER, out=out, overwrite=True, chunk_size=CHUNK)
+    frames_equal(reference(OTHER), ftsmc.read_sweep(out))
+
+
+def test_a_symlink_at_out_is_refused_and_its_target_kept(tmp_path):
+    target = tmp_path / "real.parquet"
+    ftsmc.sweep(OTHER, out=target)
+    before = target.read_bytes()
+    link = tmp_path / "link.parquet"
+    link.symlink_to(target)
+    for overwrite in (False, True):
+        with pytest.raises(ftsmc.ParameterError, match=r"a symbolic link \(to .*real.parquet'\); ftsmc does not write through links"):
+            ftsmc.sweep(SPEC, out=link, overwrite=overwrite)
+    assert link.is_symlink() and target.read_bytes() == before
+    frames_equal(reference(OTHER), ftsmc.read_sweep(link))  # reading follows it
+    dangling = tmp_path / "dangling.parquet"
+    dangling.symlink_to(tmp_path / "nowhere.parquet")
+    with pytest.raises(ftsmc.ParameterError, match="symbolic link"):
+        ftsmc.sweep(SPEC, out=dangling)
+    assert not (tmp_path / "nowhere.parquet").exists()
+    folder_link = tmp_path / "x.parquet"
+    parts_of(folder_link).symlink_to(tmp_path)
+    with pytest.raises(ftsmc.ParameterError, match="not a folder ftsmc wrote"):
+        ftsmc.sweep(SPEC, out=folder_link)
+
+
+# --- Faults ----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("damage", ["truncate", "flip", "delete", "empty"])
+def test_a_damaged_part_is_named_left_out_of_read_sweep_and_recomputed(tmp_path, damage):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 3)
+    victim = parts_of(out) / listed_parts(out)[1]["file"]  # runs 8..16
+    data = victim.read_bytes()
+    if damage == "truncate":
+        victim.write_bytes(data[: len(data) // 2])
+    elif damage == "flip":
+        victim.write_bytes(data[:100] + bytes([data[100] ^ 0x10]) + data[101:])
+    elif damage == "delete":
+        victim.unlink()
+    else:
+        victim.write_bytes(b"")
+    with pytest.warns(RuntimeWarning) as record:
+        frame = ftsmc.read_sweep(out)
+    messages = [str(w.message) for w in record]
+    assert any(f"damaged chunk {victim.name} (runs 8..16)" in m and "left out" in m for m in messages), messages
+    assert any("16 rows in 2 finished chunks; 24 of 40 rows are missing (runs 8..16, 24..40)" in m for m in messages), messages
+    ref = reference(SPEC)
+    frames_equal(pd.concat([ref.iloc[:8], ref.iloc[16:24]]), frame)
+    with pytest.warns(RuntimeWarning, match=rf"damaged chunk {victim.name} .*computed again"):
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    frames_equal(ref, pd.read_parquet(out))
+
+
+def test_a_part_damaged_during_the_sweep_is_caught_by_the_merge_and_recomputed(tmp_path, monkeypatch):
+    out = tmp_path / "r.parquet"
+    real = store.Store.merge
+    calls = []
+
+    def rot_then_merge(self, columns, row_group=store.MERGE_ROW_GROUP):
+        if not calls:
+            victim = self.parts / self.manifest.parts[2].file
+            data = bytearray(victim.read_bytes())
+            data[200] ^= 1
+            victim.write_bytes(bytes(data))
+        calls.append(1)
+        return real(self, columns, row_group)
+
+    monkeypatch.setattr(store.Store, "merge", rot_then_merge)
+    with pytest.warns(RuntimeWarning, match=r"damaged chunk .*runs 16..24.*checksum"):
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    assert len(calls) == 2
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
+def test_foreign_files_in_our_folder_are_ignored_and_kept(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 2)
+    folder = parts_of(out)
+    first = folder / listed_parts(out)[0]["file"]
+    (folder / "part-copy.parquet").write_bytes(first.read_bytes())
+    (folder / "part-0000000000000-0000000000008.parquet").write_bytes(first.read_bytes())  # the old naming
+    (folder / "notes.txt").write_text("mine")
+    with pytest.warns(RuntimeWarning, match="unfinished sweep, 16 rows in 2 finished chunks"):
+        frames_equal(reference(SPEC).iloc[:16], ftsmc.read_sweep(out))
+    with pytest.warns(RuntimeWarning, match=r"left the folder .* in place: it holds files ftsmc did not write: notes.txt, part-0000000000000-0000000000008.parquet, part-copy.parquet"):
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert sorted(os.listdir(folder)) == ["notes.txt", "part-0000000000000-0000000000008.parquet", "part-copy.parquet"]
+    assert ftsmc.sweep(SPEC, out=out) == out  # finished; the user's folder is left alone
+
+
+def test_a_directory_named_like_the_manifest_is_refused_with_a_message(tmp_path):
+    out = tmp_path / "r.parquet"
+    (parts_of(out) / store.MANIFEST).mkdir(parents=True)
+    with pytest.raises(ftsmc.ParameterError, match=rf"its {store.MANIFEST} is a directory"):
+        ftsmc.sweep(SPEC, out=out)
+    (parts_of(out) / store.MANIFEST).rmdir()
+    (parts_of(out) / "_spec.json").mkdir()
+    with pytest.raises(ftsmc.ParameterError, match="no manifest"):
+        ftsmc.sweep(SPEC, out=out)
+
+
+DISK_SPEC = dict(SPEC, samples=200)  # 400 runs: a 56 kB file, parts of 14 kB
+
+FULL_DISK = textwrap.dedent(
+    """
+    import sys, ftsmc
+    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 200, "seed": 5, "set": {"t_end": 0.2},
+            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    try:
+        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=int(sys.argv[2]))
+    except OSError as exc:
+        print("OSError", exc, flush=True)
+        sys.exit(1)
+    print("done", flush=True)
+    """
+)
+
+
+def _limited(limit: int):
+    def set_limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    return set_limit
+
+
+@pytest.mark.parametrize("chunk, limit, where", [(40, 30_000, "merge"), (400, 30_000, "part")])
+def test_a_full_disk_names_the_file_keeps_the_chunks_and_says_to_rerun(tmp_path, chunk, limit, where):
+    """``ulimit -f``: Python ignores SIGXFSZ, so a write past the limit fails with EFBIG ("File too large")."""
+    out = tmp_path / "r.parquet"
+    p = subprocess.run(
+        [sys.executable, "-c", FULL_DISK, str(out), str(chunk)], capture_output=True, text=True, timeout=120, preexec_fn=_limited(limit)
+    )
+    assert p.returncode == 1, (p.stdout, p.stderr)
+    assert "disk full while writing" in p.stdout and "free space and rerun the same command" in p.stdout, p.stdout
+    assert "the finished chunks are kept in" in p.stdout and "Traceback" not in p.stderr
+    name = re.search(r"writing '([^']+)'", p.stdout).group(1)
+    assert (Path(name).parent == tmp_path) if where == "merge" else (Path(name).parent == parts_of(out))
+    assert not out.exists()
+    leftovers = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] + [n for n in os.listdir(parts_of(out)) if n.endswith(store.TMP_SUFFIX)]
+    assert leftovers == [], "no truncated temporary file is left"
+    if where == "merge":
+        assert len(listed_parts(out)) == 10  # every chunk was kept
+    assert ftsmc.sweep(DISK_SPEC, out=out, threads=1, chunk_size=chunk) == out  # space freed: the same command
+    frames_equal(reference(DISK_SPEC), pd.read_parquet(out))
+
+
+MERGE_SIGNAL = textwrap.dedent(
+    """
+    import sys, time, ftsmc
+    from ftsmc import store
+    real = store.read_part
+    def slow(parts, part, key, columns=None):
+        if columns is not None:  # only the merge passes the columns
+            print("merging", flush=True)
+            time.sleep(0.3)
+        return real(parts, part, key, columns)
+    store.read_part = slow
+    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
+            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    try:
+        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+        sys.exit(0)
+    print("done", flush=True)
+    """
+)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_a_signal_during_the_merge_leaves_no_plausible_file_and_resumes(tmp_path, sig):
+    out = tmp_path / "r.parquet"
+    with subprocess.Popen([sys.executable, "-c", MERGE_SIGNAL, str(out)], stdout=subprocess.PIPE, text=True) as p:
+        assert p.stdout.readline().strip() == "merging"
+        assert p.stdout.readline().strip() == "merging"  # inside the merge, its temporary file open
+        temps = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+        assert len(temps) == 1 and temps[0].startswith(".r.parquet.")
+        p.send_signal(sig)
+        rest = p.stdout.read()
+        p.wait(timeout=30)
+    assert not out.exists()
+    temps_after = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+    if sig == signal.SIGINT:
+        assert rest.strip() == "interrupted" and temps_after == []  # removed on the way out
+    else:
+        assert temps_after == temps  # a killed process cannot clean: the manifest names the file
+        assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] == temps[0]
+    with pytest.warns(RuntimeWarning, match="0 of 40 rows are missing"):
+        frames_equal(reference(SPEC), ftsmc.read_sweep(out))
+    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert os.listdir(tmp_path) == ["r.parquet"]
+
+
+def test_leftover_temporary_files_are_removed_by_name_and_nothing_else(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 1)
+    folder = parts_of(out)
+    ours = [
+        folder / ".part-0000000000008-0000000000016.0123456789abcdef.parquet.ftsmc-tmp",
+        folder / "._ftsmc_manifest.json.0123456789abcdef.ftsmc-tmp",
+        folder / "part-0000000000008-0000000000016.0123456789abcdef.parquet",  # renamed, not yet listed
+    ]
+    theirs = [folder / ".part-1.parquet.tmp", tmp_path / ".r.parquet.tmp", tmp_path / ".r.parquet.0123456789abcdef.ftsmc-tmp"]
+    for p in ours + theirs:
+        p.write_bytes(b"x")
+    with pytest.warns(RuntimeWarning, match=r"holds files ftsmc did not write: .part-1.parquet.tmp$"):
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    assert not any(p.exists() for p in ours)
+    assert all(p.read_bytes() == b"x" for p in theirs)  # not listed in the manifest: not ours
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
+def test_a_folder_being_created_by_a_killed_writer_is_cleaned(tmp_path):
+    out = tmp_path / "r.parquet"
+    dead = tmp_path / ".r.parquet.parts.0123456789abcdef.ftsmc-tmp"
+    dead.mkdir()
+    (dead / store.LOCK).write_text("{}")
+    alive_like = tmp_path / ".r.parquet.parts.fedcba9876543210.ftsmc-tmp"
+    alive_like.mkdir()
+    (alive_like / "mine.txt").write_text("a user's file: the folder is left alone")
+    ftsmc.sweep(SPEC, out=out)
+    assert not dead.exists() and (alive_like / "mine.txt").exists()
+
+
+# --- Paths -----------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", ["", ".", "/", "..", "sub/", "sub/.", "sub/.."])
+def test_degenerate_paths_are_refused_naming_out(tmp_path, monkeypatch, bad):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    with pytest.raises(ftsmc.ParameterError, match="not the name of a file") as info:
+        ftsmc.sweep(SPEC, out=bad)
+    assert info.value.parameter == "out"
+    with pytest.raises(ftsmc.ParameterError) as info:
+        ftsmc.read_sweep(bad)
+    assert info.value.parameter == "out"
+    assert sorted(os.listdir(tmp_path)) == ["sub"] and os.listdir(tmp_path / "sub") == []
+
+
+def test_degenerate_paths_at_the_cli_exit_2_without_a_traceback(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('samples = 2\n[set]\nt_end = 0.2\n[[axes]]\nname = "m_c"\nuniform = [0.6, 1.2]\n')
+    for bad in ("", ".", "/"):
+        p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", str(cfg), "--out", bad], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+        assert p.returncode == 2 and "parameter `out`" in p.stderr and "Traceback" not in p.stderr, (bad, p.stderr)
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_a_directory_at_out_is_refused_before_any_work(tmp_path, monkeypatch):
+    out = tmp_path / "r.parquet"
+    out.mkdir()
+
+    def no_work(*a, **k):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(ftsmc.rows, "columns", no_work)
+    with pytest.raises(ftsmc.ParameterError, match="a directory; give the path of a file") as info:
+        ftsmc.sweep(SPEC, out=out)
+    assert info.value.parameter == "out" and os.listdir(tmp_path) == ["r.parquet"]
+    with pytest.raises(ftsmc.ParameterError, match="a directory"):
+        ftsmc.read_sweep(out)
+
+
+def test_a_missing_parent_folder_is_refused_not_created(tmp_path):
+    out = tmp_path / "no" / "such" / "r.parquet"
+    with pytest.raises(ftsmc.ParameterError, match="does not exist.*create the folder first"):
+        ftsmc.sweep(SPEC, out=out)
+    assert not (tmp_path / "no").exists()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(ftsmc.ParameterError, match="is not a folder"):
+        ftsmc.sweep(SPEC, out=tmp_path / "file" / "r.parquet")
+
+
+def test_tilde_is_expanded_for_the_file_and_its_folder_alike(tmp_path, monkeypatch):
+    home, cwd = tmp_path / "home", tmp_path / "cwd"
+    home.mkdir()
+    cwd.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    monkeypatch.chdir(cwd)
+    unfinished(SPEC, "~/r.parquet", 1)
+    assert parts_of(home / "r.parquet").is_dir() and os.listdir(cwd) == []
+    assert ftsmc.sweep(SPEC, out="~/r.parquet", chunk_size=CHUNK) == home / "r.parquet"
+    assert os.listdir(cwd) == [] and os.listdir(home) == ["r.parquet"]
+    frames_equal(reference(SPEC), ftsmc.read_sweep("~/r.parquet"))
+
+
+def test_out_of_the_wrong_type_is_refused():
+    for bad in (3, b"r.parquet", ["r.parquet"]):
+        with pytest.raises(ftsmc.WrongTypeError) as info:
+            ftsmc.sweep(SPEC, out=bad)
+        assert info.value.parameter == "out"
+    with pytest.raises(ftsmc.WrongTypeError, match="overwrite"):
+        ftsmc.sweep(SPEC, out="r.parquet", overwrite="yes")
+
+
+# --- Resume key ------------------------------------------------------------------------------
+
+
+def test_the_same_sweep_written_differently_resumes(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 2)
+    toml = tmp_path / "s.toml"
+    toml.write_text(
+        'run = "noisy_mass"\ncontrollers = ["ftsmc", "pid"]\nsamples = 20\nseed = 5\nseeds = 1\n[set]\nt_end = 0.2\n'
+        '[[axes]]\nname = "m_c"\nuniform = [0.6, 1.2]\n'
+    )
+    same = [
+        dict(SPEC, set={"t_end": 0.2}, seeds=1),  # an explicit default
+        dict(SPEC, axes=[{"name": "m_c", "uniform": [6e-1, 1.2000]}]),
+        {**SPEC, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}], "set": {"t_end": 0.2}},
+    ]
+    for spec in same:
+        unfinished(spec, out, 1)  # resumed, one more chunk each: not refused as "another spec"
+    assert len(listed_parts(out)) == 5
+    ftsmc.sweep(str(toml), out=out, chunk_size=CHUNK)  # the TOML form finishes it
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert ftsmc.sweep(ftsmc.SweepSpec.from_toml(toml), out=out) == out  # and recognises the file
+
+
+def test_integral_floats_and_explicit_defaults_give_one_key(tmp_path):
+    ints = {"run": "noisy", "set": {"t_end": 1}, "samples": 4, "axes": [{"name": "m_c", "uniform": [1, 2]}]}
+    floats = {"run": "noisy", "set": {"t_end": 1.0}, "samples": 4, "axes": [{"name": "m_c", "uniform": [1.0, 2.0]}]}
+    out = tmp_path / "r.parquet"
+    with pytest.warns(RuntimeWarning, match="max_seconds"):
+        ftsmc.sweep(ints, out=out, chunk_size=2, max_seconds=1e-9)
+    ftsmc.sweep(floats, out=out, chunk_size=2)  # resumed, not refused as "another spec"
+    frames_equal(ftsmc.sweep(ints), pd.read_parquet(out))
+    base = ftsmc.SweepSpec({"set": {"t_end": 1}, "samples": 2, "axes": [{"name": "m_c", "uniform": [1, 2]}]})
+    for spec in (
+        {"set": {"t_end": 1.0}, "samples": 2, "axes": [{"name": "m_c", "uniform": [1.0, 2.0]}]},
+        {"set": {"t_end": 1.0}, "samples": 2, "seeds": 1, "seed": 0, "axes": [{"name": "m_c", "uniform": [1.0, 2.0]}]},
+    ):
+        assert ftsmc.SweepSpec(spec).to_json() == base.to_json()
+    assert ftsmc.SweepSpec({}).to_json() == ftsmc.SweepSpec({"set": {}, "seeds": 1}).to_json()
+
+
+def test_a_finished_file_records_its_spec_and_versions(tmp_path):
+    out = tmp_path / "r.parquet"
+    ftsmc.sweep(SPEC, out=out)
+    meta = json.loads(pq.read_schema(out).metadata[store.META_KEY])
+    assert meta["spec"] == ftsmc.SweepSpec(SPEC).to_json() and meta["n_runs"] == 40
+    assert meta["engine_version"] == ftsmc._core.ENGINE_VERSION and meta["noise_stream"] == ftsmc._core.NOISE_STREAM
+    # A file of this spec by another engine version is not this sweep's result.
+    table = pq.read_table(out)
+    other = dict(meta, engine_version="0.0.0-old")
+    pq.write_table(table.replace_schema_metadata({store.META_KEY: json.dumps(other).encode()}), out)
+    with pytest.raises(ftsmc.ParameterError, match=r"engine 0.0.0-old"):
+        ftsmc.sweep(SPEC, out=out)
