@@ -72,7 +72,9 @@ def test_another_specs_finished_file_is_refused_and_kept_unless_overwrite(tmp_pa
     out = tmp_path / "r.parquet"
     ftsmc.sweep(SPEC, out=out)
     before = out.read_bytes()
-    with pytest.raises(ftsmc.ParameterError, match=r"holds the finished sweep of spec .*\"seed\":5.*overwrite=True") as info:
+    with pytest.raises(
+        ftsmc.ParameterError, match=r"holds the finished sweep of spec .*\"seed\":5.*overwrite=True"
+    ) as info:
         ftsmc.sweep(OTHER, out=out)
     assert info.value.parameter == "out"
     assert out.read_bytes() == before and not parts_of(out).exists()  # refused before any work
@@ -109,7 +111,9 @@ def test_a_parts_folder_ftsmc_did_not_make_is_refused_and_untouched_even_with_ov
     (folder / "_spec.json").write_text(json.dumps(SPEC))  # the old layout's key: not a manifest
     before = snapshot(tmp_path)
     for overwrite in (False, True):
-        with pytest.raises(ftsmc.ParameterError, match=r"ftsmc did not make it \(it has no manifest.*neither adopts nor deletes"):
+        with pytest.raises(
+            ftsmc.ParameterError, match=r"ftsmc did not make it \(it has no manifest.*neither adopts nor deletes"
+        ):
             ftsmc.sweep(SPEC, out=out, overwrite=overwrite)
         with pytest.raises(ftsmc.ParameterError, match="did not make it"):
             ftsmc.read_sweep(out)
@@ -123,7 +127,12 @@ def test_a_parts_folder_ftsmc_did_not_make_is_refused_and_untouched_even_with_ov
 
 def test_the_users_own_tmp_and_other_files_beside_out_are_never_touched(tmp_path):
     out = tmp_path / "r.parquet"
-    mine = {"r.parquet.tmp": b"user's tmp", ".r.parquet.tmp": b"hidden", "r.parquet.parts.bak": b"x", "notes.csv": b"1,2"}
+    mine = {
+        "r.parquet.tmp": b"user's tmp",
+        ".r.parquet.tmp": b"hidden",
+        "r.parquet.parts.bak": b"x",
+        "notes.csv": b"1,2",
+    }
     for name, data in mine.items():
         (tmp_path / name).write_bytes(data)
     unfinished(SPEC, out, 2)
@@ -161,13 +170,20 @@ def test_a_second_writer_refuses_at_once_naming_the_first(tmp_path):
     with subprocess.Popen([sys.executable, "-c", WRITER, str(out)], stdout=subprocess.PIPE, text=True) as first:
         assert first.stdout.readline().strip() == "wrote"
         t0 = time.perf_counter()
-        second = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", str(cfg), "--out", str(out)], capture_output=True, text=True, timeout=60)
+        second = subprocess.run(
+            [sys.executable, "-m", "ftsmc.cli", "sweep", str(cfg), "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         took = time.perf_counter() - t0
         assert first.poll() is None, "the first writer was still running when the second was refused"
         assert first.stdout.readline().strip() == "done"
         assert first.wait(timeout=60) == 0
     assert second.returncode == 2, second.stderr
-    assert f"another sweep is writing it now (process {first.pid} on " in second.stderr and "started 20" in second.stderr
+    assert (
+        f"another sweep is writing it now (process {first.pid} on " in second.stderr and "started 20" in second.stderr
+    )
     assert "Traceback" not in second.stderr and "TypeError" not in second.stderr
     assert took < 5.0  # at once: no waiting for the lock (the time is the interpreter's start)
     frames_equal(reference(SPEC), pd.read_parquet(out))  # 40 rows, no duplicates
@@ -193,7 +209,9 @@ def test_another_seed_or_fewer_samples_never_resume_anothers_chunks(tmp_path):
     out = tmp_path / "r.parquet"
     unfinished(SPEC, out, 2)
     for spec, what in ((OTHER, r'"seed":5'), (FEWER, r'"samples":20')):
-        with pytest.raises(ftsmc.ParameterError, match=rf"holds an unfinished sweep of another spec: .*{what}.*16 of 40 runs done") as info:
+        with pytest.raises(
+            ftsmc.ParameterError, match=rf"holds an unfinished sweep of another spec: .*{what}.*16 of 40 runs done"
+        ) as info:
             ftsmc.sweep(spec, out=out, chunk_size=CHUNK)
         assert "resume=False" not in str(info.value) and "finish it with its own spec" in str(info.value)
     ftsmc.sweep(FEWER, out=out, chunk_size=CHUNK, overwrite=True)
@@ -234,7 +252,10 @@ def test_read_sweep_says_when_another_sweeps_chunks_sit_beside_a_finished_file(t
     ftsmc.sweep(SPEC, out=out)
     with pytest.warns(RuntimeWarning, match="max_seconds"):
         ftsmc.sweep(OTHER, out=out, overwrite=True, chunk_size=CHUNK, max_seconds=1e-9)
-    with pytest.warns(RuntimeWarning, match=r"returned the finished sweep of spec .*\"seed\":5.*unfinished sweep of spec .*\"seed\":6.*8 of 40 runs") as record:
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"returned the finished sweep of spec .*\"seed\":5.*unfinished sweep of spec .*\"seed\":6.*8 of 40 runs",
+    ) as record:
         frame = ftsmc.read_sweep(out)
     assert len(record) == 1
     frames_equal(reference(SPEC), frame)
@@ -258,7 +279,9 @@ def test_a_symlink_at_out_is_refused_and_its_target_kept(tmp_path):
     link = tmp_path / "link.parquet"
     link.symlink_to(target)
     for overwrite in (False, True):
-        with pytest.raises(ftsmc.ParameterError, match=r"a symbolic link \(to .*real.parquet'\); ftsmc does not write through links"):
+        with pytest.raises(
+            ftsmc.ParameterError, match=r"a symbolic link \(to .*real.parquet'\); ftsmc does not write through links"
+        ):
             ftsmc.sweep(SPEC, out=link, overwrite=overwrite)
     assert link.is_symlink() and target.read_bytes() == before
     frames_equal(reference(OTHER), ftsmc.read_sweep(link))  # reading follows it
@@ -294,7 +317,9 @@ def test_a_damaged_part_is_named_left_out_of_read_sweep_and_recomputed(tmp_path,
         frame = ftsmc.read_sweep(out)
     messages = [str(w.message) for w in record]
     assert any(f"damaged chunk {victim.name} (runs 8..16)" in m and "left out" in m for m in messages), messages
-    assert any("16 rows in 2 finished chunks; 24 of 40 rows are missing (runs 8..16, 24..40)" in m for m in messages), messages
+    assert any("16 rows in 2 finished chunks; 24 of 40 rows are missing (runs 8..16, 24..40)" in m for m in messages), (
+        messages
+    )
     ref = reference(SPEC)
     frames_equal(pd.concat([ref.iloc[:8], ref.iloc[16:24]]), frame)
     with pytest.warns(RuntimeWarning, match=rf"damaged chunk {victim.name} .*computed again"):
@@ -333,7 +358,10 @@ def test_foreign_files_in_our_folder_are_ignored_and_kept(tmp_path):
     (folder / "notes.txt").write_text("mine")
     with pytest.warns(RuntimeWarning, match="unfinished sweep, 16 rows in 2 finished chunks"):
         frames_equal(reference(SPEC).iloc[:16], ftsmc.read_sweep(out))
-    with pytest.warns(RuntimeWarning, match=r"left the folder .* in place: it holds files ftsmc did not write: notes.txt, part-0000000000000-0000000000008.parquet, part-copy.parquet"):
+    with pytest.warns(
+        RuntimeWarning,
+        match=r"left the folder .* in place: it holds files ftsmc did not write: notes.txt, part-0000000000000-0000000000008.parquet, part-copy.parquet",
+    ):
         ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
     frames_equal(reference(SPEC), pd.read_parquet(out))
     assert sorted(os.listdir(folder)) == ["notes.txt", "part-0000000000000-0000000000008.parquet", "part-copy.parquet"]
@@ -380,7 +408,11 @@ def test_a_full_disk_names_the_file_keeps_the_chunks_and_says_to_rerun(tmp_path,
     """``ulimit -f``: Python ignores SIGXFSZ, so a write past the limit fails with EFBIG ("File too large")."""
     out = tmp_path / "r.parquet"
     p = subprocess.run(
-        [sys.executable, "-c", FULL_DISK, str(out), str(chunk)], capture_output=True, text=True, timeout=120, preexec_fn=_limited(limit)
+        [sys.executable, "-c", FULL_DISK, str(out), str(chunk)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=_limited(limit),
     )
     assert p.returncode == 1, (p.stdout, p.stderr)
     assert "disk full while writing" in p.stdout and "free space and rerun the same command" in p.stdout, p.stdout
@@ -388,7 +420,9 @@ def test_a_full_disk_names_the_file_keeps_the_chunks_and_says_to_rerun(tmp_path,
     name = re.search(r"writing '([^']+)'", p.stdout).group(1)
     assert (Path(name).parent == tmp_path) if where == "merge" else (Path(name).parent == parts_of(out))
     assert not out.exists()
-    leftovers = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] + [n for n in os.listdir(parts_of(out)) if n.endswith(store.TMP_SUFFIX)]
+    leftovers = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] + [
+        n for n in os.listdir(parts_of(out)) if n.endswith(store.TMP_SUFFIX)
+    ]
     assert leftovers == [], "no truncated temporary file is left"
     if where == "merge":
         assert len(listed_parts(out)) == 10  # every chunk was kept
@@ -453,7 +487,11 @@ def test_leftover_temporary_files_are_removed_by_name_and_nothing_else(tmp_path)
         folder / "._ftsmc_manifest.json.0123456789abcdef.ftsmc-tmp",
         folder / "part-0000000000008-0000000000016.0123456789abcdef.parquet",  # renamed, not yet listed
     ]
-    theirs = [folder / ".part-1.parquet.tmp", tmp_path / ".r.parquet.tmp", tmp_path / ".r.parquet.0123456789abcdef.ftsmc-tmp"]
+    theirs = [
+        folder / ".part-1.parquet.tmp",
+        tmp_path / ".r.parquet.tmp",
+        tmp_path / ".r.parquet.0123456789abcdef.ftsmc-tmp",
+    ]
     for p in ours + theirs:
         p.write_bytes(b"x")
     with pytest.warns(RuntimeWarning, match=r"holds files ftsmc did not write: .part-1.parquet.tmp$"):
@@ -495,7 +533,13 @@ def test_degenerate_paths_at_the_cli_exit_2_without_a_traceback(tmp_path):
     cfg = tmp_path / "s.toml"
     cfg.write_text('samples = 2\n[set]\nt_end = 0.2\n[[axes]]\nname = "m_c"\nuniform = [0.6, 1.2]\n')
     for bad in ("", ".", "/"):
-        p = subprocess.run([sys.executable, "-m", "ftsmc.cli", "sweep", str(cfg), "--out", bad], capture_output=True, text=True, cwd=tmp_path, timeout=60)
+        p = subprocess.run(
+            [sys.executable, "-m", "ftsmc.cli", "sweep", str(cfg), "--out", bad],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=60,
+        )
         assert p.returncode == 2 and "parameter `out`" in p.stderr and "Traceback" not in p.stderr, (bad, p.stderr)
     assert sorted(os.listdir(tmp_path)) == ["s.toml"]
 
@@ -600,3 +644,255 @@ def test_a_finished_file_records_its_spec_and_versions(tmp_path):
     pq.write_table(table.replace_schema_metadata({store.META_KEY: json.dumps(other).encode()}), out)
     with pytest.raises(ftsmc.ParameterError, match=r"engine 0.0.0-old"):
         ftsmc.sweep(SPEC, out=out)
+
+
+# --- A state machine: sweep, stop, kill, damage, read and overwrite in any order ------------
+
+from hypothesis import HealthCheck, Phase, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.stateful import RuleBasedStateMachine, invariant, rule  # noqa: E402
+
+SM_SPECS = [
+    {
+        "run": "noisy",
+        "controllers": ["ftsmc", "pid"],
+        "samples": 6,
+        "seed": 1,
+        "set": {"t_end": 0.2},
+        "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}],
+    },
+    {
+        "run": "noisy",
+        "controllers": ["ftsmc", "pid"],
+        "samples": 6,
+        "seed": 2,
+        "set": {"t_end": 0.2},
+        "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}],
+    },
+    {
+        "run": "noisy",
+        "controllers": ["ftsmc", "pid"],
+        "samples": 4,
+        "seed": 1,
+        "set": {"t_end": 0.2},
+        "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}],
+    },
+]
+USER_FILES = {
+    "notes.csv": b"a,b\n1,2\n",
+    "r.parquet.tmp": b"the user's own tmp",
+    ".r.parquet.tmp": b"hidden, also the user's",
+}
+OUR_TEMP = re.compile(r"\.r\.parquet\.(parts\.)?[0-9a-f]{16}\.ftsmc-tmp")
+
+KILLER = textwrap.dedent(
+    """
+    import json, os, signal, sys
+    import ftsmc, pandas, pyarrow.parquet  # imported before counting
+    n, count = int(sys.argv[3]), [0]
+    def counted(f):
+        def g(*a, **k):
+            count[0] += 1
+            if count[0] == n:
+                os.kill(os.getpid(), signal.SIGKILL)
+            return f(*a, **k)
+        return g
+    for name in ("write", "replace", "rename", "fsync", "unlink", "mkdir", "rmdir", "open"):
+        setattr(os, name, counted(getattr(os, name)))
+    try:
+        ftsmc.sweep(json.loads(sys.argv[2]), out=sys.argv[1], threads=1, chunk_size=int(sys.argv[4]), overwrite=sys.argv[5] == "1")
+    except ftsmc.ParameterError:
+        sys.exit(3)
+    """
+)
+
+
+class StoreMachine(RuleBasedStateMachine):
+    """After every step, everything on disk reads as a correct part of, or all of, a fresh run, and no
+    file ftsmc did not write has changed."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        import tempfile
+
+        self.dir = Path(tempfile.mkdtemp(prefix="ftsmc-store-sm-"))
+        self.out = self.dir / "r.parquet"
+        self.user = {self.dir / n: data for n, data in USER_FILES.items()}
+        for p, data in self.user.items():
+            p.write_bytes(data)
+        self.keys = [store.Key.current(ftsmc.SweepSpec(s).to_json(), ftsmc.SweepSpec(s).n_runs) for s in SM_SPECS]
+        self.damaged: set[str] = set()
+
+    def teardown(self) -> None:
+        import shutil
+
+        shutil.rmtree(self.dir, ignore_errors=True)
+
+    # The policy, written independently of the store: is a sweep of spec i refused?
+    def refused(self, i: int, overwrite: bool) -> bool:
+        if self.out.exists():
+            raw = (pq.read_schema(self.out).metadata or {}).get(store.META_KEY) if self._is_parquet(self.out) else None
+            if raw is not None and store.Key.from_dict(json.loads(raw)) == self.keys[i]:
+                return False
+            if not overwrite:
+                return True
+        folder = parts_of(self.out)
+        if folder.exists():
+            manifest = self._manifest()
+            if manifest is None:
+                return True
+            return store.Key.from_dict(manifest) != self.keys[i] and not overwrite
+        return False
+
+    @staticmethod
+    def _is_parquet(path: Path) -> bool:
+        try:
+            pq.read_schema(path)
+            return True
+        except Exception:  # noqa: BLE001
+            return False
+
+    def _manifest(self) -> dict | None:
+        try:
+            d = json.loads((parts_of(self.out) / store.MANIFEST).read_text())
+            return d if d.get("format") == store.FORMAT else None
+        except (OSError, ValueError):
+            return None
+
+    def _call(self, fn, *args, **kwargs):
+        import warnings
+
+        with warnings.catch_warnings(record=True) as record:
+            warnings.simplefilter("always")
+            result = fn(*args, **kwargs)
+        assert all(issubclass(w.category, RuntimeWarning) for w in record), [str(w.message) for w in record]
+        return result
+
+    @rule(i=st.integers(0, 2), chunk=st.integers(2, 5), overwrite=st.booleans(), stop_early=st.booleans())
+    def sweep(self, i, chunk, overwrite, stop_early):
+        expect_refusal = self.refused(i, overwrite)
+        try:
+            result = self._call(
+                ftsmc.sweep,
+                SM_SPECS[i],
+                out=self.out,
+                threads=1,
+                chunk_size=chunk,
+                overwrite=overwrite,
+                max_seconds=1e-9 if stop_early else None,
+            )
+        except ftsmc.ParameterError as exc:
+            assert expect_refusal, str(exc)
+            assert exc.parameter == "out"
+            return
+        assert not expect_refusal
+        if result is None:
+            assert stop_early and (parts_of(self.out) / store.MANIFEST).exists()
+        else:
+            assert result == self.out
+            frames_equal(reference(SM_SPECS[i]), pd.read_parquet(self.out))
+            assert not [n for n in os.listdir(self.dir) if OUR_TEMP.fullmatch(n)]
+
+    @rule(i=st.integers(0, 2), chunk=st.integers(2, 5), overwrite=st.booleans(), at=st.integers(1, 70))
+    def kill(self, i, chunk, overwrite, at):
+        """SIGKILL a writer at its ``at``-th file-system call."""
+        expect_refusal = self.refused(i, overwrite)
+        p = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                KILLER,
+                str(self.out),
+                json.dumps(SM_SPECS[i]),
+                str(at),
+                str(chunk),
+                "1" if overwrite else "0",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert p.returncode in (0, 3, -signal.SIGKILL), p.stderr
+        if p.returncode == 3:
+            assert expect_refusal, p.stderr
+        elif p.returncode == 0:  # finished before its at-th call
+            assert not expect_refusal, "a writer that should have been refused ran to the end"
+            frames_equal(reference(SM_SPECS[i]), pd.read_parquet(self.out))
+
+    @rule(data=st.data())
+    def damage(self, data):
+        manifest = self._manifest()
+        if not manifest or not manifest["parts"]:
+            return
+        part = data.draw(st.sampled_from(manifest["parts"]))
+        path = parts_of(self.out) / part["file"]
+        if not path.exists():
+            return
+        raw = bytearray(path.read_bytes())
+        if not raw:
+            return
+        if data.draw(st.booleans()):
+            del raw[data.draw(st.integers(0, len(raw) - 1)) :]
+        else:
+            raw[data.draw(st.integers(0, len(raw) - 1))] ^= 1 << data.draw(st.integers(0, 7))
+        path.write_bytes(bytes(raw))
+        self.damaged.add(part["file"])
+
+    @rule()
+    def read(self):
+        folder = parts_of(self.out)
+        try:
+            frame = self._call(ftsmc.read_sweep, self.out)
+        except ftsmc.ParameterError as exc:
+            assert not self.out.exists() and (not folder.exists() or self._manifest() is None), str(exc)
+            return
+        if self.out.exists():
+            meta = json.loads(pq.read_schema(self.out).metadata[store.META_KEY])
+            spec = SM_SPECS[[k.spec for k in self.keys].index(meta["spec"])]
+            frames_equal(reference(spec), frame)
+        else:
+            manifest = self._manifest()
+            spec = SM_SPECS[[k.spec for k in self.keys].index(manifest["spec"])]
+            ref = reference(spec)
+            good = [p for p in manifest["parts"] if p["file"] not in self.damaged]
+            rows = sorted(i for p in good for i in range(p["start"], p["end"]))
+            assert sorted(frame["index"]) == rows or set(frame["index"]) <= set(rows)
+            frames_equal(ref.iloc[list(frame["index"])], frame)
+
+    @invariant()
+    def nothing_of_the_users_changed(self):
+        for p, data in self.user.items():
+            assert p.read_bytes() == data, p
+
+    @invariant()
+    def everything_on_disk_is_right(self):
+        allowed = {self.out.name, parts_of(self.out).name, *USER_FILES}
+        for n in os.listdir(self.dir):
+            assert n in allowed or OUR_TEMP.fullmatch(n), n
+        if self.out.exists():
+            meta = json.loads(pq.read_schema(self.out).metadata[store.META_KEY])
+            spec = SM_SPECS[[k.spec for k in self.keys].index(meta["spec"])]
+            frames_equal(reference(spec), pd.read_parquet(self.out))
+        manifest = self._manifest()
+        if manifest is not None:
+            import hashlib
+
+            spec = SM_SPECS[[k.spec for k in self.keys].index(manifest["spec"])]
+            ref = reference(spec)
+            for part in manifest["parts"]:
+                path = parts_of(self.out) / part["file"]
+                data = path.read_bytes() if path.exists() else b""
+                if hashlib.sha256(data).hexdigest() != part["sha256"]:
+                    assert part["file"] in self.damaged, part  # only what this test damaged
+                    continue
+                frames_equal(ref.iloc[part["start"] : part["end"]], pd.read_parquet(path))
+
+
+StoreMachine.TestCase.settings = settings(
+    max_examples=int(os.environ.get("FTSMC_STORE_EXAMPLES", "10")),
+    stateful_step_count=8,
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+    **({"phases": [Phase.explicit, Phase.reuse, Phase.generate]} if os.environ.get("FTSMC_NO_SHRINK") else {}),
+)
+test_store_state_machine = StoreMachine.TestCase

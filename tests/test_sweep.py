@@ -334,7 +334,7 @@ def test_no_module_imports_a_private_name_from_another():
     for path in Path(ftsmc.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ftsmc"):
-                found += [f"{path.name}: from {node.module} import {a.name}" for a in node.names if a.name.startswith("_") and a.name != "_core"]
+                found += [f"{path.name}: from {node.module} import {a.name}" for a in node.names if a.name.startswith("_") and not a.name.startswith("__") and a.name != "_core"]
     assert found == []
 
 

@@ -39,7 +39,9 @@ def columns(engine: Any, raw: dict) -> dict[str, Any]:
     """The engine's columns for one chunk (``engine.run_range``), with codes turned into names."""
     n = raw["rows"]
     cols: dict[str, Any] = {"index": raw["index"], "point": raw["point"], "noise_seed": raw["noise_seed"]}
-    cols["controller"] = np.asarray(engine.controllers, dtype=object)[raw["controller"]] if n else np.array([], dtype=object)
+    cols["controller"] = (
+        np.asarray(engine.controllers, dtype=object)[raw["controller"]] if n else np.array([], dtype=object)
+    )
     for name, options in zip(engine.axis_names, engine.axis_options):
         cols[name] = np.asarray(options, dtype=object)[raw[name]] if options is not None else raw[name]
     cols["status"] = np.asarray(STATUS_NAMES, dtype=object)[raw["status"]] if n else np.array([], dtype=object)

@@ -91,7 +91,9 @@ def _short(spec: str, limit: int = 300) -> str:
 
 
 def _refuse(name: str, path: object, found: str, advice: str) -> ParameterError:
-    return ParameterError(f"parameter `{name}` = {str(path)!r}: {found}; {advice}", parameter=name, value=str(path), allowed=advice)
+    return ParameterError(
+        f"parameter `{name}` = {str(path)!r}: {found}; {advice}", parameter=name, value=str(path), allowed=advice
+    )
 
 
 @dataclass(frozen=True)
@@ -111,7 +113,12 @@ class Key:
         return cls(canonical_json, str(_core.ENGINE_VERSION), str(_core.NOISE_STREAM), int(n_runs))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"spec": self.spec, "engine_version": self.engine_version, "noise_stream": self.noise_stream, "n_runs": self.n_runs}
+        return {
+            "spec": self.spec,
+            "engine_version": self.engine_version,
+            "noise_stream": self.noise_stream,
+            "n_runs": self.n_runs,
+        }
 
     @classmethod
     def from_dict(cls, d: Any) -> "Key":
@@ -155,14 +162,21 @@ def check_path(out: Any, name: str = "out") -> Path:
     if not isinstance(text, str):
         raise wrong_type(name, out, "a path given as text, not bytes")
     if "\0" in text:
-        raise _refuse(name, text, "a path with a NUL character", "give the path of a Parquet file, e.g. 'results.parquet'")
+        raise _refuse(
+            name, text, "a path with a NUL character", "give the path of a Parquet file, e.g. 'results.parquet'"
+        )
     expanded = os.path.expanduser(text)
     if expanded.startswith("~"):
-        raise _refuse(name, text, f"cannot expand {text.split('/')[0]!r} (no such user or no HOME)", "give the path without ~")
+        raise _refuse(
+            name, text, f"cannot expand {text.split('/')[0]!r} (no such user or no HOME)", "give the path without ~"
+        )
     base = os.path.basename(expanded)
     if base in ("", ".", ".."):
         raise _refuse(
-            name, text, "not the name of a file (a folder, '', '.', '..' or '/')", "give the path of a file, e.g. 'results.parquet'"
+            name,
+            text,
+            "not the name of a file (a folder, '', '.', '..' or '/')",
+            "give the path of a file, e.g. 'results.parquet'",
         )
     return Path(expanded)
 
@@ -171,12 +185,17 @@ def check_writable(out: Path, name: str = "out") -> None:
     """Before any work: the parent folder exists; ``out`` is not a directory, link or special file."""
     parent = out.parent
     if not parent.is_dir():
-        found = f"its folder {str(parent)!r} does not exist" if not parent.exists() else f"{str(parent)!r} is not a folder"
+        found = (
+            f"its folder {str(parent)!r} does not exist" if not parent.exists() else f"{str(parent)!r} is not a folder"
+        )
         raise _refuse(name, out, found, "create the folder first, or give a path in an existing folder")
     if out.is_symlink():
         target = os.readlink(out)
         raise _refuse(
-            name, out, f"a symbolic link (to {target!r}); ftsmc does not write through links", f"give the target's path ({target!r}) itself, or remove the link"
+            name,
+            out,
+            f"a symbolic link (to {target!r}); ftsmc does not write through links",
+            f"give the target's path ({target!r}) itself, or remove the link",
         )
     if out.is_dir():
         raise _refuse(name, out, "a directory", f"give the path of a file, e.g. {str(out / 'results.parquet')!r}")
@@ -185,7 +204,10 @@ def check_writable(out: Path, name: str = "out") -> None:
     parts = parts_dir(out)
     if parts.is_symlink() or (parts.exists() and not parts.is_dir()):
         raise _refuse(
-            name, out, f"{str(parts)!r} is not a folder ftsmc wrote (a link or a file)", "move it away, or give another out="
+            name,
+            out,
+            f"{str(parts)!r} is not a folder ftsmc wrote (a link or a file)",
+            "move it away, or give another out=",
         )
 
 
@@ -247,7 +269,14 @@ class Part:
     sha256: str
 
     def to_dict(self) -> dict[str, Any]:
-        return {"file": self.file, "start": self.start, "end": self.end, "rows": self.rows, "size": self.size, "sha256": self.sha256}
+        return {
+            "file": self.file,
+            "start": self.start,
+            "end": self.end,
+            "rows": self.rows,
+            "size": self.size,
+            "sha256": self.sha256,
+        }
 
     @classmethod
     def from_dict(cls, d: Any) -> "Part":
@@ -258,7 +287,9 @@ class Part:
         if m is None or any(isinstance(v, bool) or not isinstance(v, int) for v in ints):
             raise ValueError(f"malformed part entry {d!r}")
         part = cls(d["file"], d["start"], d["end"], d["rows"], d["size"], str(d.get("sha256")))
-        if (int(m.group(1)), int(m.group(2))) != (part.start, part.end) or not re.fullmatch("[0-9a-f]{64}", part.sha256):
+        if (int(m.group(1)), int(m.group(2))) != (part.start, part.end) or not re.fullmatch(
+            "[0-9a-f]{64}", part.sha256
+        ):
             raise ValueError(f"malformed part entry {d!r}")
         return part
 
@@ -292,7 +323,9 @@ class Manifest:
         if not isinstance(parts, list):
             raise ValueError("parts is not a list")
         merge_tmp = d.get("merge_tmp")
-        if merge_tmp is not None and not (isinstance(merge_tmp, str) and merge_tmp.endswith(TMP_SUFFIX) and "/" not in merge_tmp):
+        if merge_tmp is not None and not (
+            isinstance(merge_tmp, str) and merge_tmp.endswith(TMP_SUFFIX) and "/" not in merge_tmp
+        ):
             raise ValueError("malformed merge_tmp")
         key = Key.from_dict(d)
         listed = sorted((Part.from_dict(p) for p in parts), key=lambda p: p.start)
@@ -382,7 +415,9 @@ def _hash(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def read_part(parts: Path, part: Part, key: Key, columns: list[str] | None = None) -> tuple["pyarrow.Table | None", str]:
+def read_part(
+    parts: Path, part: Part, key: Key, columns: list[str] | None = None
+) -> tuple["pyarrow.Table | None", str]:
     """The part's table, or (None, what is wrong with it)."""
     import numpy as np
     import pyarrow as pa
@@ -416,7 +451,9 @@ def read_part(parts: Path, part: Part, key: Key, columns: list[str] | None = Non
 
 
 def _damage_warning(out: Path, part: Part, why: str, then: str) -> None:
-    warnings.warn(f"{out}: damaged chunk {part.file} (runs {part.start}..{part.end}): {why}; {then}", RuntimeWarning, stacklevel=4)
+    warnings.warn(
+        f"{out}: damaged chunk {part.file} (runs {part.start}..{part.end}): {why}; {then}", RuntimeWarning, stacklevel=4
+    )
 
 
 def _gaps(spans: list[tuple[int, int]], n_runs: int) -> list[tuple[int, int]]:
@@ -481,8 +518,13 @@ def _write_holder(fd: int) -> None:
     os.pwrite(fd, json.dumps(info).encode(), 0)
 
 
+def _ours(name: str) -> bool:
+    """A name only ftsmc gives a file in a ``.parts`` folder."""
+    return name in (LOCK, MANIFEST) or any(r.fullmatch(name) for r in (_PART_RE, _PART_TMP_RE, _MANIFEST_TMP_RE))
+
+
 def _remove_dead_creations(out: Path) -> None:
-    """Folders ``.<out>.parts.<token>.ftsmc-tmp`` a killed writer was creating (its lock is free): removed."""
+    """Folders ``.<out>.parts.<token>.ftsmc-tmp`` a killed writer was creating or removing (its lock is free): removed."""
     pattern = re.compile(rf"\.{re.escape(out.name)}\.parts\.{_TOKEN}{re.escape(TMP_SUFFIX)}")
     try:
         entries = list(os.scandir(out.parent))
@@ -493,7 +535,7 @@ def _remove_dead_creations(out: Path) -> None:
             continue
         folder = Path(entry.path)
         names = set(os.listdir(folder))
-        if not names <= {LOCK, MANIFEST} | {n for n in names if _MANIFEST_TMP_RE.fullmatch(n)}:
+        if not all(_ours(n) for n in names):
             continue  # something else inside: not only ours, leave it
         try:
             fd = os.open(folder / LOCK, os.O_RDWR)
@@ -535,7 +577,9 @@ class Store:
     # -- opening ------------------------------------------------------------------------------
 
     @classmethod
-    def open(cls, out: Path, key: Key, *, resume: bool = True, overwrite: bool = False, name: str = "out") -> "Store | None":
+    def open(
+        cls, out: Path, key: Key, *, resume: bool = True, overwrite: bool = False, name: str = "out"
+    ) -> "Store | None":
         """Take ``out`` for writing the sweep ``key``: None when ``out`` already is its finished result.
 
         Refuses (ParameterError naming ``name``) what is not ours; cleans our own leftovers;
@@ -543,6 +587,7 @@ class Store:
         """
         check_writable(out, name)
         parts = parts_dir(out)
+        _remove_dead_creations(out)
         for _attempt in range(20):
             if cls._finished(out, key, overwrite, name):
                 cls._tidy(out, key, name)
@@ -576,7 +621,9 @@ class Store:
                 store.close()
                 raise
             return store
-        raise _refuse(name, out, "its folder keeps changing under this sweep", "make sure only one program writes it, and rerun")
+        raise _refuse(
+            name, out, "its folder keeps changing under this sweep", "make sure only one program writes it, and rerun"
+        )
 
     @classmethod
     def _tidy(cls, out: Path, key: Key, name: str) -> None:
@@ -704,7 +751,11 @@ class Store:
             self._save()
         listed = {p.file for p in m.parts}
         for n in os.listdir(self.parts):
-            if _PART_TMP_RE.fullmatch(n) or _MANIFEST_TMP_RE.fullmatch(n) or (_PART_RE.fullmatch(n) and n not in listed):
+            if (
+                _PART_TMP_RE.fullmatch(n)
+                or _MANIFEST_TMP_RE.fullmatch(n)
+                or (_PART_RE.fullmatch(n) and n not in listed)
+            ):
                 _unlink(self.parts / n)
 
     def _drop(self, parts: list[Part]) -> None:
@@ -750,14 +801,13 @@ class Store:
 
     def merge(self, columns: list[str], row_group: int = MERGE_ROW_GROUP) -> bool:
         """Prove and merge the parts into ``out``; False (and the damaged parts dropped) when a part fails its checks."""
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
         parts = sorted(self.manifest.parts, key=lambda p: p.start)
         pos = 0
         for p in parts:
             if p.start != pos or p.rows != p.end - p.start:
-                raise RuntimeError(f"internal error: the parts of {self.out} do not tile 0..{self.key.n_runs} at run {pos}")
+                raise RuntimeError(
+                    f"internal error: the parts of {self.out} do not tile 0..{self.key.n_runs} at run {pos}"
+                )
             pos = p.end
         if pos != self.key.n_runs:
             raise RuntimeError(f"internal error: the parts of {self.out} end at run {pos}, not {self.key.n_runs}")
@@ -816,15 +866,30 @@ class Store:
         return True
 
     def _remove_folder(self) -> None:
-        """After a merge: delete the listed parts, the manifest and the lock, then the folder if it is empty."""
-        for p in self.manifest.parts:
-            _unlink(self.parts / p.file)
-        self._clean_leftovers_after_merge()
-        _unlink(self.parts / MANIFEST)
-        _unlink(self.parts / LOCK)  # while we hold it: a waiting writer sees the lock file gone and looks again
+        """After a merge: empty the manifest, move the folder aside (one rename), then delete what is ours in it.
+
+        A kill at any point leaves either a valid manifest (the next run finishes the cleanup) or a
+        hidden ``.<out>.parts.<token>.ftsmc-tmp`` folder of ftsmc's files only (removed by the next run).
+        """
+        self.manifest.parts = []
+        self.manifest.merge_tmp = None
+        self._save()
+        folder = self.parts
+        if all(_ours(n) for n in os.listdir(folder)):
+            aside = self.out.with_name(f".{self.out.name}.parts.{_token()}{TMP_SUFFIX}")
+            try:
+                os.rename(folder, aside)
+                folder = aside
+            except OSError:
+                pass
+        for n in os.listdir(folder):
+            if _ours(n):
+                _unlink(folder / n)  # the lock last but one: we hold it, a newcomer finds no folder
         try:
-            os.rmdir(self.parts)
+            os.rmdir(folder)
         except OSError:
+            if folder != self.parts and not self.parts.exists():
+                os.rename(folder, self.parts)  # a file appeared meanwhile: put the folder back for its owner
             left = sorted(os.listdir(self.parts))
             warnings.warn(
                 f"{self.out}: left the folder {str(self.parts)!r} in place: it holds files ftsmc did not write: "
@@ -832,13 +897,6 @@ class Store:
                 RuntimeWarning,
                 stacklevel=4,
             )
-
-    def _clean_leftovers_after_merge(self) -> None:
-        if self.manifest.merge_tmp:
-            _unlink(self.out.parent / self.manifest.merge_tmp)
-        for n in os.listdir(self.parts):
-            if _PART_TMP_RE.fullmatch(n) or _MANIFEST_TMP_RE.fullmatch(n) or _PART_RE.fullmatch(n):
-                _unlink(self.parts / n)
 
     def close(self) -> None:
         """Release the lock."""
@@ -865,12 +923,12 @@ def _flush(writer: Any, fh: Any, pending: list[Any], rows: int, metadata: dict[b
 
 
 def _empty_frame(key: Key) -> "pandas.DataFrame":
-    import pandas as pd
-
+    """No rows, with the columns and types of the sweep's rows."""
     from ftsmc import _core
-    from ftsmc.rows import column_names
+    from ftsmc.rows import columns, to_arrow
 
-    return pd.DataFrame(columns=column_names(_core.SweepEngine.from_json(key.spec)))
+    engine = _core.SweepEngine.from_json(key.spec)
+    return to_arrow(columns(engine, engine.run_range(0, 0, 1))).to_pandas()
 
 
 def read(out: Any, *, unfinished: bool = False, name: str = "out") -> "pandas.DataFrame":
@@ -943,4 +1001,15 @@ def read(out: Any, *, unfinished: bool = False, name: str = "out") -> "pandas.Da
     return frame
 
 
-__all__ = ["Key", "Manifest", "Part", "Store", "check_path", "check_writable", "describe_file", "io_error", "parts_dir", "read"]
+__all__ = [
+    "Key",
+    "Manifest",
+    "Part",
+    "Store",
+    "check_path",
+    "check_writable",
+    "describe_file",
+    "io_error",
+    "parts_dir",
+    "read",
+]
