@@ -326,7 +326,6 @@ def test_toml_specs_are_read_without_tomllib_and_errors_name_the_file_place(tmp_
         assert info.value.parameter == "spec" and isinstance(info.value, OSError)
 
 
-@pytest.mark.xfail(reason="sweeps.rerun needs simulation._simulate: simulation.py (not this branch's file) is to export it, issue 10")
 def test_no_module_imports_a_private_name_from_another():
     import ast
 

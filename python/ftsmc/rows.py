@@ -10,13 +10,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ftsmc import _core
 from ftsmc.simulation import metric_names
 
 if TYPE_CHECKING:  # pragma: no cover
     import pyarrow
 
 #: A run's status, by the engine's code (0, 1, 2).
-STATUS_NAMES = ("completed", "diverged", "invalid")
+STATUS_NAMES = tuple(_core.STATUS_NAMES)
 
 
 def column_names(engine: Any) -> list[str]:

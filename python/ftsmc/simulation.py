@@ -208,11 +208,12 @@ def simulate(
         raise parameter_error("run", run, "one of " + ", ".join(PAPER_RUNS))
     if not isinstance(controller, str):
         raise parameter_error("controller", controller, "one of " + ", ".join(CONTROLLERS))
-    return _simulate(run, controller, dict(params), seed, arr, 0)
+    return simulate_keyed(run, controller, dict(params), seed, arr, 0)
 
 
-def _simulate(run: str, controller: str, params: dict, seed: int, noise: Any, noise_key: int) -> SimulationResult:
-    """Run the engine and wrap its output (``noise_key`` selects a sweep sample's noise stream)."""
+def simulate_keyed(run: str, controller: str, params: dict, seed: int, noise: Any, noise_key: int) -> SimulationResult:
+    """Run the engine and wrap its output: :func:`simulate` after its checks, with ``noise_key``
+    selecting a sweep sample's noise stream (how :func:`ftsmc.rerun` reproduces a row)."""
     resolved = _core.resolve_params(run, params)
     samples = round(resolved["t_end"] / resolved["h"]) + 1
     refuse_if_too_big(

@@ -25,7 +25,7 @@ from ftsmc import _core
 from ftsmc._errors import parameter_error, unreadable_file, wrong_type
 from ftsmc._limits import SWEEP_BYTES_PER_ROW, refuse_if_too_big
 from ftsmc.rows import column_names, columns, concat, to_arrow
-from ftsmc.simulation import SimulationResult, _simulate
+from ftsmc.simulation import SimulationResult, simulate_keyed
 from ftsmc.store import Key, Store, check_path, read
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -372,4 +372,4 @@ def rerun(spec: Any, index: int) -> SimulationResult:
     if not 0 <= int(index) < n:
         raise parameter_error("index", int(index), f"0 <= index < {n} (the sweep's n_runs)")
     params, controller, noise_key = engine.config(int(index))
-    return _simulate(engine.run, controller, dict(params), int(engine.seed), None, int(noise_key))
+    return simulate_keyed(engine.run, controller, dict(params), int(engine.seed), None, int(noise_key))
