@@ -78,6 +78,7 @@ pub fn simulate<'py>(
         ("s", tr.s),
         ("sigma", tr.sigma),
         ("accel", tr.accel),
+        ("z", tr.z),
     ] {
         out.set_item(name, PyArray1::from_vec(py, v))?;
     }

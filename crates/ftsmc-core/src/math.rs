@@ -1,8 +1,10 @@
 //! Scalar functions of the paper's notation, with one implementation on every machine.
 //!
-//! `pow`, `sin` and `cos` come from the pure-Rust `libm` crate rather than the
-//! platform's C library, whose last bit differs between systems: the same
-//! parameters and seed then give the same numbers everywhere.
+//! `pow` is the project's own kernel ([`pow_kernel`]: only + − × ÷ and bit operations, at
+//! most 2 ulp from musl's), the same on every path and every machine; `sin`, `cos` and
+//! `log` come from the pure-Rust `libm` crate rather than the platform's C library, whose
+//! last bit differs between systems. The same parameters and seed then give the same
+//! numbers everywhere.
 
 /// `sgn(x)`: −1, 0 or +1, with `sgn(0) = 0` (MODEL.md); NaN stays NaN.
 #[inline]

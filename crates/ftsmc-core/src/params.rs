@@ -20,6 +20,8 @@ pub enum Range {
     NonZero,
     /// `0 < x < 1`.
     OpenUnit,
+    /// `1 < x < 2`.
+    OneToTwo,
 }
 
 impl Range {
@@ -32,11 +34,12 @@ impl Range {
                 Range::NonNegative => x >= 0.0,
                 Range::NonZero => x != 0.0,
                 Range::OpenUnit => x > 0.0 && x < 1.0,
+                Range::OneToTwo => x > 1.0 && x < 2.0,
             }
     }
 
     /// Every range.
-    pub const ALL: [Range; 5] = [Range::Finite, Range::Positive, Range::NonNegative, Range::NonZero, Range::OpenUnit];
+    pub const ALL: [Range; 6] = [Range::Finite, Range::Positive, Range::NonNegative, Range::NonZero, Range::OpenUnit, Range::OneToTwo];
 
     /// The range's name, as the vocabulary exports it (`parameters()[i]["range"]`).
     pub fn name(self) -> &'static str {
@@ -46,6 +49,7 @@ impl Range {
             Range::NonNegative => "nonnegative",
             Range::NonZero => "nonzero",
             Range::OpenUnit => "open_unit",
+            Range::OneToTwo => "one_to_two",
         }
     }
 
@@ -57,6 +61,7 @@ impl Range {
             Range::NonNegative => "a finite number >= 0",
             Range::NonZero => "a finite number != 0",
             Range::OpenUnit => "0 < x < 1",
+            Range::OneToTwo => "1 < x < 2",
         }
     }
 }
@@ -252,18 +257,29 @@ vocabulary! {
         c1: "FTSMC", "1/s", Finite, 1.0, "sliding-surface gain on e1 (eq. 6)";
         c2: "FTSMC", "-", NonZero, 0.05, "sliding-surface gain on e2 (eq. 6), c2 != 0";
         lam: "FTSMC", "1/s", Positive, 10.0, "linear gain lambda of the fast terminal manifold (eq. 7)";
-        mu: "FTSMC", "-", Positive, 1.5, "terminal gain mu of eq. 7 (the paper's printed 'l = 1.5')";
+        mu: "FTSMC", "m^(1-eta)*s^(eta-2)", Positive, 1.5, "terminal gain mu of eq. 7 (the paper's printed 'l = 1.5')";
         eta: "FTSMC", "-", OpenUnit, 0.6, "terminal exponent eta of eqs. 7-8, 0 < eta < 1 (not printed; 3/5 assumed)";
-        kappa: "FTSMC", "-", Positive, 2.5, "gain kappa on sig(sigma, eta) (eq. 8)";
+        kappa: "FTSMC", "m^(1-eta)*s^(2*eta-3)", Positive, 2.5, "gain kappa on sig(sigma, eta) (eq. 8)";
         gamma: "FTSMC", "1/s", Positive, 5.5, "gain gamma on sigma (eq. 8)";
-        chi: "FTSMC", "-", NonNegative, 2.0, "switching gain chi on sgn(sigma) (eqs. 8-9; the paper's printed 'beta = 2')";
-        s_min: "FTSMC", "-", Positive, 1e-4, "clamp of |s| in Phi = lam + mu*eta*max(|s|, s_min)^(eta-1)";
+        chi: "FTSMC", "m/s^3", NonNegative, 2.0, "switching gain chi on sgn(sigma) (eqs. 8-9; the paper's printed 'beta = 2')";
+        chi_phi: "FTSMC", "m/s^2", NonNegative, 0.0, "boundary layer of the chi term: chi*sat(sigma/chi_phi) for chi_phi > 0; 0 is the paper's chi*sgn(sigma)";
+        s_min: "FTSMC", "m/s", Positive, 1e-4, "clamp of |s| in Phi = lam + mu*eta*max(|s|, s_min)^(eta-1)";
         m_hat: "controller's model", "kg", Positive, PAPER_M_HAT, "mass the controller assumes (m_c + m_s/3 at the paper's values)";
         k_hat: "controller's model", "N/m", Positive, 177.0, "stiffness the controller assumes";
         mu_hat: "controller's model", "-", NonNegative, 0.11, "friction coefficient the controller assumes";
         kp: "PID", "1", Finite, 7.0, "proportional gain (u in m per m of error)";
         ki: "PID", "1/s", Finite, 30.0, "integral gain";
         kd: "PID", "s", Finite, 0.1, "derivative gain";
+        smc_lam: "SMC", "1/s", Positive, 20.0, "pole lambda of the surface s = e2 + lambda*e1 (a starting point, not a tuned design)";
+        smc_k: "SMC", "m/s^2", NonNegative, 5.0, "switching gain K on sat(s/phi): must exceed the perturbation bound D (a starting point)";
+        smc_phi: "SMC", "m/s", NonNegative, 0.05, "boundary-layer half-width phi on s; 0 means sgn (RK3 needs phi > h*K/2.5)";
+        ntsmc_beta: "NTSMC", "m^(rho-1)*s^(-rho)", Positive, 10.0, "beta of the surface s = e1 + (1/beta)*sig(e2, rho) (a starting point, not a tuned design)";
+        ntsmc_rho: "NTSMC", "-", OneToTwo, 5.0 / 3.0, "exponent rho = p/q of e2 in s, 1 < rho < 2";
+        ntsmc_k: "NTSMC", "m/s^2", NonNegative, 5.0, "switching gain K on sat(s/phi): must exceed the perturbation bound D (a starting point)";
+        ntsmc_phi: "NTSMC", "m", NonNegative, 0.002, "boundary-layer half-width phi on s; 0 means sgn";
+        sta_lam: "STA", "1/s", Positive, 20.0, "pole lambda of the surface s = e2 + lambda*e1 (a starting point, not a tuned design)";
+        sta_k1: "STA", "m^(1/2)/s^(3/2)", Positive, 10.0, "gain k1 on sig(s, 1/2) of the super-twisting law";
+        sta_k2: "STA", "m/s^3", NonNegative, 70.0, "gain k2 of w-dot = k2*sgn(s); sufficient (Moreno-Osorio): k2 > 3L + 2L^2/k1^2 for |Delta-dot| <= L";
         h: "integration", "s", Positive, 0.01, "fixed step of the RK3 (Bogacki-Shampine) integrator";
         t_end: "integration", "s", Positive, 40.0, "horizon; the run takes ceil(t_end/h) steps";
         control_period: "integration", "s", Positive, 0.01, "controller period in sampled mode (a multiple of h)";
@@ -271,8 +287,8 @@ vocabulary! {
         x1_0: "initial state", "m", Finite, 0.0, "initial position x1(0)";
         x2_0: "initial state", "m/s", Finite, 0.0, "initial velocity x2(0)";
         t_event: "metrics", "s", Finite, 20.0, "splits the error metrics into [0, t_event) and [t_event, t_end]";
-        sigma_band: "metrics", "-", Positive, 0.05, "band eps: sigma_settle is the time after which |sigma| <= eps";
-        s_band: "metrics", "-", Positive, 0.005, "band: s_settle is the time after which |s| <= s_band";
+        sigma_band: "metrics", "m/s^2", Positive, 0.05, "band eps: sigma_settle is the time after which |sigma| <= eps";
+        s_band: "metrics", "m/s", Positive, 0.005, "band: s_settle is the time after which |s| <= s_band";
     }
     choices {
         friction: FrictionKind, "plant", FrictionKind::Karnopp, "friction law: karnopp (stick-slip, default) or sign (eq. 17 literally)";

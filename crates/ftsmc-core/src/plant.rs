@@ -62,12 +62,6 @@ impl<T: Real, F> Plant<T, F> {
 }
 
 impl<T: Real, F: FrictionLaw<T>> Plant<T, F> {
-    /// `m(t) = m_c + m_s/3 + Δm·[t ≥ t_m]`.
-    #[inline(always)]
-    pub fn mass(&self, t: f64) -> T {
-        T::select(T::splat(t).ge(self.t_m), self.mass0 + self.dm, self.mass0)
-    }
-
     /// `F_d(t) = A_d·sin(ω_d·t)·[t ≥ t_d]`, N, given `sin(ω_d·t)`.
     #[inline(always)]
     pub fn disturbance(&self, t: f64, sin_wt: f64) -> T {

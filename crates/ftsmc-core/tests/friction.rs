@@ -59,7 +59,7 @@ fn above_the_static_limit_the_mass_breaks_away() {
 fn sliding_friction_is_kinetic_and_opposes_motion() {
     let p = Params::default();
     let pl = plant(karnopp());
-    let m = pl.mass(0.0);
+    let m = pl.mass0;
     let f = pl.friction.force(0.5, 0.0, m, p.g);
     assert_eq!(f, -p.mu_k * m * p.g);
     assert_eq!(pl.friction.force(-0.5, 3.0, m, p.g), p.mu_k * m * p.g);

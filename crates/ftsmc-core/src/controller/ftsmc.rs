@@ -1,7 +1,7 @@
 //! The fast terminal sliding mode controller of Theorem 1 (eqs. 6–8), as pinned
 //! by MODEL.md "FTSMC".
 
-use super::{ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
+use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
 use crate::lanes::{per_lane, Real};
 use crate::math::{pow, pow_kernel};
 use crate::params::{AccelSource, Params, PhiSdot};
@@ -27,6 +27,9 @@ pub struct Ftsmc<T = f64> {
     pub gamma: T,
     /// χ (eqs. 8–9).
     pub chi: T,
+    /// φ, the boundary layer's half-width on σ (m/s²): χ·sat(σ/φ) in place of χ·sgn(σ); 0
+    /// is the paper's law, bit for bit.
+    pub chi_phi: T,
     /// Clamp of |s| in Φ.
     pub s_min: T,
     /// `s_min^(η−1)`, Φ's power while |s| < s_min.
@@ -94,7 +97,7 @@ impl<T: Real> Ftsmc<T> {
                 + self.c2 * (f_dot - r.x2d_ddot)
                 + self.kappa * sigma.sig(self.eta)
                 + self.gamma * sigma
-                + self.chi * sigma.sgn()
+                + self.chi * switching(sigma, self.chi_phi)
                 + s_phi * phi);
         FtsmcTerms { f_hat, e2_hat, s, s_dot_model, s_dot, sigma, phi, u_dot }
     }
@@ -113,13 +116,23 @@ impl<T> Ftsmc<T> {
 }
 
 /// The largest rate of the FTSMC's u-dynamics its gains imply, `|c1/c2| + λ + μ·η·s_min^(η−1)`
-/// (1/s): the surface's pole, σ's linear gain, and Φ's largest value (at the clamp).
+/// (1/s): the surface's pole, σ's linear gain, and Φ's largest value (at the clamp); with a
+/// boundary layer, also σ's pole inside it, `γ + χ/φ`.
 pub fn step_rate(p: &Params) -> Option<StepRate> {
     let (surface, clamp) = ((p.c1 / p.c2).abs(), p.mu * p.eta * pow(p.s_min, p.eta - 1.0));
-    Some(StepRate {
-        rate: surface + p.lam + clamp,
-        terms: format!("|c1/c2| + lam + mu*eta*s_min^(eta-1) = {surface:.4e} + {:.4e} + {clamp:.4e}", p.lam),
-    })
+    let base = surface + p.lam + clamp;
+    if p.chi_phi > 0.0 {
+        // Inside the layer, σ's own pole is γ + χ/φ (σ̇ ≈ −(γ + χ/φ)·σ), beside u's.
+        let layer = p.gamma + p.chi / p.chi_phi;
+        return Some(StepRate {
+            rate: base.max(layer),
+            terms: format!(
+                "max(|c1/c2| + lam + mu*eta*s_min^(eta-1), gamma + chi/chi_phi) = max({surface:.4e} + {:.4e} + {clamp:.4e}, {layer:.4e})",
+                p.lam
+            ),
+        });
+    }
+    Some(StepRate { rate: base, terms: format!("|c1/c2| + lam + mu*eta*s_min^(eta-1) = {surface:.4e} + {:.4e} + {clamp:.4e}", p.lam) })
 }
 
 impl<T: Real> ControlLaw<T> for Ftsmc<T> {
@@ -136,6 +149,7 @@ impl<T: Real> ControlLaw<T> for Ftsmc<T> {
             kappa: per_lane(ps, |p| p.kappa),
             gamma: per_lane(ps, |p| p.gamma),
             chi: per_lane(ps, |p| p.chi),
+            chi_phi: per_lane(ps, |p| p.chi_phi),
             s_min: per_lane(ps, |p| p.s_min),
             s_min_pow: per_lane(ps, |p| pow_kernel(p.s_min, p.eta - 1.0)),
             a: per_lane(ps, |p| p.k_hat / p.m_hat),

@@ -24,15 +24,30 @@
 //! fail on a seeded mutation of the law (a sign flipped, a gain dropped).
 
 pub mod ftsmc;
+pub mod nominal;
+pub mod ntsmc;
 pub mod pid;
+pub mod smc;
+pub mod sta;
 
 pub use ftsmc::Ftsmc;
+pub use nominal::NominalModel;
+pub use ntsmc::Ntsmc;
 pub use pid::Pid;
+pub use smc::Smc;
+pub use sta::SuperTwisting;
 
 use crate::error::Error;
 use crate::lanes::Real;
 use crate::params::{Params, Value};
 use crate::reference::ReferenceSample;
+
+/// The switching function of a boundary layer of half-width `phi`: `sat(x/φ)` for φ > 0, and
+/// `sgn(x)` for φ = 0 (the law without a layer, bit for bit), lane by lane.
+#[inline(always)]
+pub fn switching<T: Real>(x: T, phi: T) -> T {
+    T::select(phi.gt(T::splat(0.0)), (x / phi).sat(), x.sgn())
+}
 
 /// What the controller sees at one instant: measured states, the reference and
 /// the measured tracking errors of eq. 3.
@@ -201,4 +216,7 @@ macro_rules! laws {
 laws! {
     Ftsmc => "ftsmc", Ftsmc;
     Pid => "pid", Pid;
+    Smc => "smc", Smc;
+    Ntsmc => "ntsmc", Ntsmc;
+    Sta => "sta", SuperTwisting;
 }

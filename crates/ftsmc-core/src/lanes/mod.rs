@@ -50,6 +50,8 @@ pub trait Real:
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
     /// `|x|`.
     fn abs(self) -> Self;
+    /// `√x`, correctly rounded (IEEE 754), so the same bits on every path and machine.
+    fn sqrt(self) -> Self;
     /// `a > b`.
     fn gt(self, b: Self) -> Self::Mask;
     /// `a < b`.
@@ -97,6 +99,12 @@ pub trait Real:
         let zero = Self::splat(0.0);
         Self::select(self.gt(zero), Self::splat(1.0), Self::select(self.lt(zero), Self::splat(-1.0), self * zero))
     }
+    /// `sat(x) = clamp(x, −1, 1)`; NaN stays NaN.
+    #[inline(always)]
+    fn sat(self) -> Self {
+        let one = Self::splat(1.0);
+        Self::select(self.gt(one), one, Self::select(self.lt(-one), -one, self))
+    }
     /// `sig(x, p) = sgn(x)·|x|^p` (as [`crate::math::sig`]).
     #[inline(always)]
     fn sig(self, p: Self) -> Self {
@@ -122,6 +130,10 @@ impl Real for f64 {
     #[inline(always)]
     fn abs(self) -> Self {
         f64::abs(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
     }
     #[inline(always)]
     fn gt(self, b: Self) -> bool {
@@ -261,6 +273,10 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(self.0.map(f64::abs))
     }
     #[inline(always)]
+    fn sqrt(self) -> Self {
+        Lanes(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
     fn gt(self, b: Self) -> LaneMask<N> {
         LaneMask(core::array::from_fn(|i| bits(self.0[i] > b.0[i])))
     }
@@ -388,6 +404,10 @@ impl<T: Real> Real for Pair<T> {
     #[inline(always)]
     fn abs(self) -> Self {
         Pair(self.0.abs(), self.1.abs())
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Pair(self.0.sqrt(), self.1.sqrt())
     }
     #[inline(always)]
     fn gt(self, b: Self) -> Self::Mask {

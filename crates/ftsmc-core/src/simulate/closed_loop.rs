@@ -220,6 +220,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
                     s,
                     sigma,
                     accel: ev.accel.lane(i),
+                    z: y[2].lane(i),
                 });
             }
         }

@@ -86,6 +86,8 @@ pub struct Sample {
     pub sigma: f64,
     /// The plant's true acceleration ẋ2 (m/s²).
     pub accel: f64,
+    /// The controller's state z (the FTSMC's u, the PID's ∫e1 dt, the STA's w; 0 for a static law).
+    pub z: f64,
 }
 
 /// Receives a run's samples as they are produced.
@@ -136,6 +138,8 @@ pub struct Trajectory {
     pub sigma: Vec<f64>,
     /// True acceleration ẋ2 (m/s²).
     pub accel: Vec<f64>,
+    /// The controller's state z (see [`Sample::z`]).
+    pub z: Vec<f64>,
     /// Noise samples `(n1, n2)`, one per `noise_period` (empty when noise is off).
     pub noise: Vec<[f64; 2]>,
 }
@@ -144,7 +148,20 @@ impl Trajectory {
     /// An empty trajectory with room for `n` samples.
     pub fn with_capacity(n: usize) -> Self {
         let v = || Vec::with_capacity(n);
-        Trajectory { t: v(), x1: v(), x2: v(), u: v(), x1d: v(), x2d: v(), e1: v(), s: v(), sigma: v(), accel: v(), noise: Vec::new() }
+        Trajectory {
+            t: v(),
+            x1: v(),
+            x2: v(),
+            u: v(),
+            x1d: v(),
+            x2d: v(),
+            e1: v(),
+            s: v(),
+            sigma: v(),
+            accel: v(),
+            z: v(),
+            noise: Vec::new(),
+        }
     }
 }
 
@@ -160,6 +177,7 @@ impl Recorder for Trajectory {
         self.s.push(p.s);
         self.sigma.push(p.sigma);
         self.accel.push(p.accel);
+        self.z.push(p.z);
     }
 
     fn record_noise(&mut self, _k: usize, n: [f64; 2]) {
