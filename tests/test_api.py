@@ -106,16 +106,20 @@ def test_chi_requirement_along_a_run():
         ftsmc.chi_requirement(ftsmc.simulate("nominal", "pid"))
 
 
-def test_divergent_run_ends_with_finite_arrays():
-    r = ftsmc.simulate("nominal", "pid", kp=-1e4)
+@pytest.mark.parametrize("controller, gains", [("pid", {"kp": -1e4}), ("ftsmc", {"c2": -0.05})])
+def test_divergent_run_ends_with_finite_arrays(controller, gains):
+    r = ftsmc.simulate("nominal", controller, **gains)
     assert r.status == "diverged" and not r.ok
     assert 0 < r.t_diverged < 40
-    assert r.t.size < 4001 and r.t[-1] < r.t_diverged
+    assert 1 < r.t.size < 4001 and r.t[-1] < r.t_diverged
     for name in ftsmc.CSV_COLUMNS:
         a = getattr(r, name)
-        assert np.isfinite(a[~np.isnan(a)]).all()
+        if controller == "pid" and name in ("s", "sigma"):
+            assert np.isnan(a).all(), name  # the PID has no sliding variables
+        else:
+            assert np.isfinite(a).all(), name  # finite up to the last sample kept: a NaN fails here
     assert r.metrics["finite"] == 0.0
-    assert "diverged" in r.message
+    assert r.message.startswith("diverged at t = ")
 
 
 def test_to_pandas_and_plot():
@@ -143,6 +147,8 @@ def test_a_run_past_x1_max_ends_as_diverged():
     # An unstable PID drives x1 past the bound long before it overflows.
     r = ftsmc.simulate("nominal", "pid", kp=-2.0, x1_max=0.05)
     assert r.status == "diverged" and np.abs(r.x1).max() <= 0.05
+    assert np.isfinite(r.x1).all()  # it ended on the bound, not on a non-finite state: the message says both
+    assert "x1_max = 0.05 m" in r.message and "finite" in r.message
     assert r.t_diverged == pytest.approx(r.t[-1] + r.params["h"])  # the step after the last kept sample
     ok = ftsmc.simulate("nominal", "pid", x1_max=0.05)
     assert ok.status == "completed"

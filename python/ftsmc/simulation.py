@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 import numpy as np
 
 from ftsmc import _core
-from ftsmc._errors import parameter_error
+from ftsmc._errors import WrongTypeError, parameter_error, wrong_type
 from ftsmc._limits import TRAJECTORY_BYTES_PER_SAMPLE, refuse_if_too_big
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -57,7 +57,8 @@ class SimulationResult:
     status : {"completed", "diverged"}
         How the run ended.
     t_diverged : float or None
-        Time at which the state stopped being finite.
+        Time at which the run diverged: its state or output stopped being
+        finite, or ``|x1|`` passed ``x1_max`` (None for a completed run).
     run, controller : str
         The paper run the parameters started from, and the controller.
     seed : int
@@ -90,11 +91,14 @@ class SimulationResult:
         """The status in words."""
         if self.status == "completed":
             return f"completed: {self.t.size} samples to t = {self.t[-1]:g} s"
-        return f"diverged: the state stopped being finite at t = {self.t_diverged:g} s; arrays end at the last finite sample"
+        return (
+            f"diverged at t = {self.t_diverged:g} s: the state or output stopped being finite, or |x1| passed "
+            f"x1_max = {self.params['x1_max']:g} m; arrays end at the last sample before"
+        )
 
     @property
     def ok(self) -> bool:
-        """Whether the run reached its end with a finite state."""
+        """Whether the run reached its end (finite, and inside ``x1_max``)."""
         return self.status == "completed"
 
     def __repr__(self) -> str:
@@ -132,19 +136,70 @@ class SimulationResult:
 
 
 def _check_seed(seed: Any) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < 2**64:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise wrong_type("seed", seed, "an integer 0 <= seed < 2**64")
+    if not 0 <= int(seed) < 2**64:
         raise parameter_error("seed", seed, "an integer 0 <= seed < 2**64")
     return int(seed)
 
 
+#: What an explicit ``noise=`` may be, in words.
+_NOISE_EXPECTED = (
+    "a real floating array of shape (samples, 2): a numpy float16/float32/float64 array, "
+    "or a list of rows of Python floats or ints"
+)
+#: The numpy dtypes an explicit noise array may have: converting them to float64 is exact.
+_NOISE_DTYPES = (np.dtype(np.float16), np.dtype(np.float32), np.dtype(np.float64))
+
+
+def _odd_leaf(rows: Any) -> tuple[bool, Any]:
+    """``(True, leaf)`` for the first leaf of nested lists/tuples that is not a real number (a float or
+    an int, not a bool); ``(False, None)`` when every leaf is one."""
+    stack = [rows]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, (list, tuple)):
+            stack.extend(reversed(item))
+        elif isinstance(item, (bool, np.bool_)) or not isinstance(item, (int, float, np.integer, np.floating)):
+            return True, item
+    return False, None
+
+
+def _noise_type_error(got: str, hint: str = "") -> WrongTypeError:
+    allowed = _NOISE_EXPECTED + hint
+    return WrongTypeError(f"parameter `noise` expects {allowed}, got {got}", parameter="noise", value=got, allowed=allowed)
+
+
 def _check_noise(noise: Any) -> np.ndarray:
-    try:
-        arr = np.ascontiguousarray(np.asarray(noise, dtype=np.float64))
-    except (TypeError, ValueError) as exc:
-        raise parameter_error("noise", type(noise).__name__, f"an array of floats of shape (samples, 2) ({exc})") from None
+    """``noise`` as a C-contiguous float64 array of shape (samples, 2), or a WrongTypeError.
+
+    Only real floating data is accepted: a complex array would lose its imaginary
+    part, a masked array its mask, and bool, integer, string or object arrays
+    would be converted; they are refused instead.
+    """
+    if isinstance(noise, np.ma.MaskedArray):
+        raise _noise_type_error("a masked array", " (its mask would be ignored: fill it, e.g. noise.filled(0.0))")
+    if isinstance(noise, np.ndarray):
+        if noise.dtype.newbyteorder("=") not in _NOISE_DTYPES:
+            raise _noise_type_error(f"an array of dtype {noise.dtype}")
+        arr = noise
+    elif isinstance(noise, (list, tuple)):
+        found, odd = _odd_leaf(noise)
+        if found:
+            raise _noise_type_error(f"a {type(noise).__name__} holding {type(odd).__name__} {odd!r:.40}")
+        try:
+            arr = np.asarray(noise, dtype=np.float64)
+        except OverflowError:
+            raise parameter_error("noise", "an int beyond float64", "values within float64's range") from None
+        except ValueError:  # rows of different lengths
+            raise parameter_error("noise", "a ragged list", "an array of shape (samples, 2): columns n1 (m), n2 (m/s)") from None
+    else:
+        raise _noise_type_error(f"{type(noise).__name__}")
     if arr.ndim != 2 or arr.shape[1] != 2:
-        raise parameter_error("noise", f"array of shape {arr.shape}", "an array of shape (samples, 2): columns n1 (m), n2 (m/s)")
-    return arr
+        raise parameter_error(
+            "noise", f"array of shape {arr.shape}", "an array of shape (samples, 2): columns n1 (m), n2 (m/s)"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float64)
 
 
 def simulate(
@@ -160,15 +215,16 @@ def simulate(
     Parameters
     ----------
     run : {"nominal", "noisy", "noisy_mass", "experiment"}
-        The paper run whose parameters are the starting point (MODEL.md,
+        The paper run whose parameters are the starting point (docs/model.md,
         "The paper's runs"): figures 2–3, 4–5, 6–7 and 9–10.
     controller : {"ftsmc", "pid"}
         The FTSMC of Theorem 1 or the paper's PID.
     seed : int, default 0
         Seed of the measurement-noise stream (independent channels for
         position and velocity). The same seed gives the same numbers on any machine.
-    noise : array_like of shape (samples, 2), optional
-        Measurement noise ``(n1, n2)`` in m and m/s, one row per
+    noise : float array of shape (samples, 2), optional
+        A numpy float16/32/64 array, or a list of rows of floats (complex,
+        masked, bool, integer, string and object arrays are refused). Measurement noise ``(n1, n2)`` in m and m/s, one row per
         ``noise_period`` (row k held over ``[k·noise_period, (k+1)·noise_period)``),
         used as given in place of the seeded stream (``noise_amp`` and
         ``noise_var`` are then not applied). It needs at least
@@ -181,8 +237,9 @@ def simulate(
     Returns
     -------
     SimulationResult
-        Arrays, metrics and status. A run whose state stops being finite ends
-        there with ``status == "diverged"``.
+        Arrays, metrics and status. A run whose state or output stops being
+        finite, or whose ``|x1|`` passes ``x1_max``, ends there with
+        ``status == "diverged"``; its arrays end at the last sample before.
 
     Raises
     ------
@@ -205,9 +262,9 @@ def simulate(
     seed = _check_seed(seed)
     arr = None if noise is None else _check_noise(noise)
     if not isinstance(run, str):
-        raise parameter_error("run", run, "one of " + ", ".join(PAPER_RUNS))
+        raise wrong_type("run", run, "the name of a paper run: one of " + ", ".join(PAPER_RUNS))
     if not isinstance(controller, str):
-        raise parameter_error("controller", controller, "one of " + ", ".join(CONTROLLERS))
+        raise wrong_type("controller", controller, "the name of a control law: one of " + ", ".join(CONTROLLERS))
     return simulate_keyed(run, controller, dict(params), seed, arr, 0)
 
 
