@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import ftsmc
 
@@ -75,3 +76,35 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     assert len(base) == 8
     api = ftsmc.simulate("noisy", "pid", seed=0)
     assert float(base[("noisy", "pid")]["rms_e1"]) == api.metrics["rms_e1"]
+
+
+def test_each_subcommand_help_fits_it():
+    sim = ftsmc_cli("simulate", "--help").stdout
+    groups = list(dict.fromkeys(p["group"] for p in ftsmc.parameters()))
+    headings = [line.strip() for line in sim.splitlines() if line.startswith("  ") and not line.startswith("   ")]
+    group_lines = [h for h in headings if h.endswith(":")]
+    assert group_lines == [f"{g}:" for g in groups]  # each group once, in the vocabulary's order
+    for name in ("sweep", "reproduce"):
+        text = ftsmc_cli(name, "--help").stdout
+        assert "--set" not in text.split("options:")[0]  # no such option in the usage line
+        assert "(--set name=value)" not in text and "m_c " not in text  # not simulate's epilog
+    assert "[set] table" in ftsmc_cli("sweep", "--help").stdout
+    assert "no parameter overrides" in ftsmc_cli("reproduce", "--help").stdout
+    summarize = ftsmc_cli("summarize", "--help").stdout
+    for m in ftsmc.metric_names():
+        assert m in summarize
+
+
+def test_sweep_and_reproduce_refuse_set(tmp_path):
+    for args in (["sweep", "x.toml", "--out", "x.parquet"], ["reproduce", "--out", str(tmp_path)]):
+        p = ftsmc_cli(*args, "--set", "chi=5", cwd=tmp_path)
+        assert p.returncode == 2 and "unrecognized arguments: --set" in p.stderr
+
+
+def test_error_kinds_of_the_cli():
+    from ftsmc import cli
+
+    with pytest.raises(ftsmc.SpecSyntaxError, match="--set"):
+        cli._parse_set(["noequals"])
+    with pytest.raises(ftsmc.WrongTypeError, match="seed"):
+        cli._seed("x")

@@ -6,20 +6,52 @@ import argparse
 import sys
 from typing import Any, Sequence
 
-from ftsmc._errors import ParameterError, parameter_error
+from ftsmc import _core
+from ftsmc._errors import ParameterError, SpecSyntaxError, wrong_type
 from ftsmc.simulation import CONTROLLERS, PAPER_RUNS, parameters, simulate
 
 
 def _parameter_help() -> str:
-    lines = ["parameters (--set name=value), by group:"]
-    group = None
+    """The epilog of ``simulate``: every parameter, under its group, each group once."""
+    groups: dict[str, list[dict[str, Any]]] = {}
     for p in parameters():
-        if p["group"] != group:
-            group = p["group"]
-            lines.append(f"  {group}:")
-        default = p["default"] if isinstance(p["default"], str) else f"{p['default']:g}"
-        lines.append(f"    {p['name']:<15} [{p['unit']}] {p['doc']} (default {default}; {p['allowed']})")
-    lines.append("The run's own values (noise off for nominal, dm = 1.5 for the mass runs, d_amp = 0 for experiment) replace the defaults first.")
+        groups.setdefault(p["group"], []).append(p)
+    lines = ["parameters (--set name=value), by group:"]
+    for group, members in groups.items():
+        lines.append(f"  {group}:")
+        for p in members:
+            default = p["default"] if isinstance(p["default"], str) else f"{p['default']:g}"
+            lines.append(f"    {p['name']:<15} [{p['unit']}] {p['doc']} (default {default}; {p['allowed']})")
+    lines.append(
+        "The run's own values (noise off for nominal, dm = 1.5 for the mass runs, d_amp = 0 for experiment) "
+        "replace the defaults first."
+    )
+    return "\n".join(lines)
+
+
+def _sweep_help() -> str:
+    """The epilog of ``sweep``: where the parameters go (CONFIG, not the command line)."""
+    return (
+        "The sweep's parameters are set in CONFIG, not on the command line: its [set] table overrides any\n"
+        "parameter by name and each [[axes]] table varies one (see the README, 'Sweeps', and\n"
+        "examples/robustness.toml). `ftsmc simulate --help` lists every parameter with its unit, default and range."
+    )
+
+
+def _reproduce_help() -> str:
+    """The epilog of ``reproduce``: it takes no parameter overrides."""
+    return (
+        "reproduce runs the paper's values (docs/model.md) and the sensitivity variants its report lists;\n"
+        "it takes no parameter overrides. To run one configuration of your own, use `ftsmc simulate --set`;\n"
+        "for many, `ftsmc sweep`."
+    )
+
+
+def _summarize_help() -> str:
+    """The epilog of ``summarize``: the metrics a threshold or a map may name, with their units."""
+    lines = ["metrics (for --threshold and --map):"]
+    for m in _core.metrics():
+        lines.append(f"  {m['name']:<20} [{m['unit']}] {m['doc']}")
     return "\n".join(lines)
 
 
@@ -29,7 +61,10 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise parameter_error("--set", item, "name=value, e.g. --set chi=5")
+            allowed = "name=value, e.g. --set chi=5"
+            raise SpecSyntaxError(
+                f"parameter `--set`: cannot parse {item!r}: expected {allowed}", parameter="--set", value=item, allowed=allowed
+            )
         try:
             out[name] = float(text)
         except ValueError:
@@ -41,7 +76,7 @@ def _seed(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise parameter_error("seed", text, "an integer 0 <= seed < 2**64") from None
+        raise wrong_type("seed", text, "an integer 0 <= seed < 2**64") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
             "of figs. 2-7 and 9-10 as PNG, metrics.csv, and report.md testing each claim of the paper, with a sensitivity "
             "study over h, the readings of eqs. 7-8 (accel, phi_sdot), eta, s_min, chi, sampled mode and the friction law."
         ),
-        epilog=_parameter_help(),
+        epilog=_reproduce_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     rep.add_argument("--out", required=True, help="directory to write into (created if missing)")
@@ -83,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="run a parameter sweep from a TOML file into Parquet",
         description="Run every run of the sweep in CONFIG (TOML; see the README, 'Sweeps') and write one row per run to Parquet. An interrupted sweep resumes when run again with the same CONFIG and --out.",
-        epilog=_parameter_help(),
+        epilog=_sweep_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sw.add_argument("config", help="the sweep's TOML file")
@@ -103,6 +138,8 @@ def build_parser() -> argparse.ArgumentParser:
         "summarize",
         help="quantiles of a sweep's metrics per controller; threshold shares; failure maps",
         description="Print each metric's quantiles (5, 25, 50, 75, 95 %) per controller, and the share of completed runs meeting each --threshold.",
+        epilog=_summarize_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sm.add_argument("results", help="Parquet file written by `ftsmc sweep`")
     sm.add_argument("--threshold", action="append", default=[], metavar="METRIC<=VALUE", help="e.g. max_abs_e1_post<=0.001 (repeatable; <, <=, >, >=)")
@@ -114,6 +151,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ftsmc``; returns the exit status (2 for bad input)."""
     args = build_parser().parse_args(argv)
+    if args.command in ("reproduce", "summarize"):
+        _choose_backend()
     try:
         if args.command == "simulate":
             result = simulate(args.run, args.controller, seed=_seed(args.seed), **_parse_set(args.set))
@@ -143,6 +182,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def _choose_backend() -> None:
+    """The CLI only writes figures to files: Agg, chosen before pyplot is imported.
+
+    Only the CLI chooses a backend; the library's plotting functions use the caller's.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
 
 
 def _sweep(args: argparse.Namespace) -> int:

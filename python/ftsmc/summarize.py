@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ftsmc._errors import parameter_error
+from ftsmc._errors import SpecSyntaxError, parameter_error, unknown_name, unreadable_file, wrong_type
 from ftsmc.simulation import metric_names
 
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
@@ -18,16 +18,27 @@ _OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt
 
 def parse_threshold(text: str) -> tuple[str, str, float]:
     """``"max_abs_e1_post<=0.001"`` → ``("max_abs_e1_post", "<=", 0.001)``."""
+    if not isinstance(text, str):
+        raise wrong_type("threshold", text, "a str METRIC<=VALUE")
     m = re.fullmatch(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=|<|>)\s*([^\s]+)\s*", text)
     if not m:
-        raise parameter_error("threshold", text, "METRIC<=VALUE (or <, >=, >), e.g. max_abs_e1_post<=0.001")
+        raise _syntax(text, "METRIC<=VALUE (or <, >=, >), e.g. max_abs_e1_post<=0.001")
     name, op, value = m.groups()
     if name not in metric_names():
-        raise parameter_error("threshold", name, "a metric: " + ", ".join(metric_names()))
+        raise unknown_name("threshold", name, metric_names(), "metric")
     try:
-        return name, op, float(value)
+        number = float(value)
     except ValueError:
-        raise parameter_error("threshold", value, "a number after the comparison") from None
+        raise _syntax(text, f"a number after {op!r}, e.g. {name}{op}0.001") from None
+    if math.isnan(number):
+        raise parameter_error("threshold", text, "a threshold that is not NaN (no value meets a NaN threshold)")
+    return name, op, number
+
+
+def _syntax(text: str, allowed: str) -> SpecSyntaxError:
+    return SpecSyntaxError(
+        f"parameter `threshold`: cannot parse {text!r}: expected {allowed}", parameter="threshold", value=text, allowed=allowed
+    )
 
 
 def read_rows(path: str) -> Any:
@@ -36,8 +47,11 @@ def read_rows(path: str) -> Any:
     It reads as :func:`ftsmc.read_sweep` does (and warns as it does of another
     sweep's unfinished chunks beside a finished file); errors name ``results``.
     """
-    from ftsmc.store import read
+    from ftsmc.store import check_path, parts_dir, read
 
+    where = check_path(path, "results")
+    if not where.exists() and not where.is_symlink() and not parts_dir(where).exists():
+        raise unreadable_file("results", path, f"no such file, and no folder of an unfinished sweep {parts_dir(where).name!r}")
     return read(path, name="results")
 
 
@@ -70,13 +84,10 @@ def failure_map(df: Any, x: str, y: str, metric: str, path: str, threshold: tupl
     """Draw ``metric`` (its median per cell, or the share meeting ``threshold``) over axes ``x``, ``y``, one panel per controller."""
     for name in (x, y):
         if name not in df.columns:
-            raise parameter_error("map", name, "a column of the results: " + ", ".join(df.columns))
+            raise unknown_name("map", name, list(df.columns), "column")
     if metric not in metric_names():
-        raise parameter_error("map", metric, "a metric: " + ", ".join(metric_names()))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+        raise unknown_name("map", metric, metric_names(), "metric")
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI chooses Agg)
 
     controllers = list(dict.fromkeys(df["controller"]))
     fig, axes = plt.subplots(1, len(controllers), figsize=(5.5 * len(controllers), 4.5), constrained_layout=True, squeeze=False)
