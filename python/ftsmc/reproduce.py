@@ -1,17 +1,36 @@
 """``ftsmc reproduce``: the paper's simulations and experiment, its claims
-tested against MODEL.md's defaults, and how much the verdicts move when the
-fixed step and the choices the paper left open change."""
+tested against the defaults of docs/model.md, and how much the verdicts move
+when the fixed step and the choices the paper left open change.
+
+The numbers travel as data (:class:`Comparison`, :class:`FiniteTime`); they are
+formatted only when the report is written.
+"""
 
 from __future__ import annotations
 
 import csv
+import math
 import os
 import time
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any, Callable
 
-from ftsmc.simulation import CONTROLLERS, PAPER_RUNS, SimulationResult, format_metric, metric_names, simulate
+from ftsmc import _core
+from ftsmc.simulation import (
+    CONTROLLERS,
+    PAPER_FIGURES,
+    PAPER_RUNS,
+    SimulationResult,
+    format_metric,
+    metric_names,
+    resolve_params,
+    simulate,
+)
 from ftsmc.theory import chi_requirement, t_sigma
+
+#: Where the model, its defaults and the readings chosen are specified (in the repository).
+MODEL_DOC = "docs/model.md"
 
 RUN_TITLES = {
     "nominal": "no noise, 5 N disturbance from 20 s",
@@ -19,15 +38,23 @@ RUN_TITLES = {
     "noisy_mass": "noise, disturbance and +1.5 kg from 20 s",
     "experiment": "the rig: noise, +1.5 kg at 20 s, no disturbance",
 }
-FIGURES = {"nominal": (2, 3), "noisy": (4, 5), "noisy_mass": (6, 7), "experiment": (9, 10)}
+
+_DEFAULTS = resolve_params("nominal")
+
+
+def _fraction(x: float) -> str:
+    """``x`` as a small fraction when it is one exactly (0.6 → "3/5"), else ``%g``."""
+    f = Fraction(x).limit_denominator(20)
+    return f"{f.numerator}/{f.denominator}" if f.denominator > 1 and float(f) == x else f"{x:g}"
+
 
 #: The variants of the sensitivity study: a label, why, and the overrides.
 VARIANTS: list[tuple[str, str, dict[str, Any]]] = [
-    ("defaults", "MODEL.md's defaults", {}),
-    ("h/2", "step halved: h = 0.005 s", {"h": 0.005}),
+    ("defaults", f"{MODEL_DOC}'s defaults", {}),
+    ("h/2", f"step halved: h = {_DEFAULTS['h'] / 2:g} s", {"h": _DEFAULTS["h"] / 2}),
     ("accel=model", "σ's ṡ from the nominal model instead of the plant's acceleration", {"accel": "model"}),
     ("phi_sdot=sigma", "Φ multiplied by the ṡ that σ uses", {"phi_sdot": "sigma"}),
-    ("eta=5/7", "assumed η = 5/7 instead of 3/5", {"eta": 5 / 7}),
+    ("eta=5/7", f"assumed η = 5/7 instead of {_fraction(_DEFAULTS['eta'])}", {"eta": 5 / 7}),
     ("eta=1/3", "assumed η = 1/3", {"eta": 1 / 3}),
     ("s_min=1e-3", "Φ clamp s_min = 1e-3", {"s_min": 1e-3}),
     ("s_min=1e-6", "Φ clamp s_min = 1e-6", {"s_min": 1e-6}),
@@ -40,6 +67,54 @@ Runs = dict[tuple[str, str], SimulationResult]
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """The numbers of a claim that the FTSMC's metric is below the PID's on one run."""
+
+    ftsmc: float
+    pid: float
+
+    @property
+    def ratio(self) -> float:
+        """FTSMC / PID (NaN when the PID's is 0)."""
+        return self.ftsmc / self.pid if self.pid else math.nan
+
+    @property
+    def holds(self) -> bool:
+        return bool(self.ftsmc < self.pid)
+
+    def evidence(self) -> str:
+        return f"FTSMC {format_metric(self.ftsmc)}, PID {format_metric(self.pid)} (ratio {format_metric(self.ratio)})"
+
+    def cell(self) -> str:
+        """The number beside the verdict in the sensitivity table: the ratio."""
+        return format_metric(self.ratio)
+
+
+@dataclass(frozen=True)
+class FiniteTime:
+    """The numbers of Theorem 1's claim: Lemma 1's bound and when σ enters and stays in its band."""
+
+    t_sigma: float
+    entry: float
+    settle: float
+    h: float
+
+    @property
+    def holds(self) -> bool:
+        return bool(self.entry <= self.t_sigma + self.h and self.settle <= self.t_sigma + self.h)
+
+    def evidence(self) -> str:
+        return (
+            f"t_σ = {format_metric(self.t_sigma)} s; σ first in band at {format_metric(self.entry)} s; "
+            f"stays in band from {format_metric(self.settle)} s"
+        )
+
+    def cell(self) -> str:
+        """The number beside the verdict in the sensitivity table: when σ stays in its band."""
+        return f"{format_metric(self.settle)} s"
+
+
+@dataclass(frozen=True)
 class Claim:
     """One of the paper's claims, the numbers that test it, and the verdict."""
 
@@ -47,8 +122,16 @@ class Claim:
     source: str
     statement: str
     test: str
-    evidence: str
-    holds: bool
+    numbers: Comparison | FiniteTime
+
+    @property
+    def holds(self) -> bool:
+        return self.numbers.holds
+
+    @property
+    def evidence(self) -> str:
+        """The numbers, formatted for the report."""
+        return self.numbers.evidence()
 
 
 def run_all(overrides: dict[str, Any], seed: int) -> Runs:
@@ -56,46 +139,44 @@ def run_all(overrides: dict[str, Any], seed: int) -> Runs:
     return {(run, c): simulate(run, c, seed=seed, **overrides) for run in PAPER_RUNS for c in CONTROLLERS}
 
 
-def _ratio(a: float, b: float) -> str:
-    return format_metric(a / b) if b else "nan"
-
-
 def evaluate_claims(runs: Runs) -> list[Claim]:
     """Each claim of the paper, tested on ``runs``."""
-    f = lambda run, m: runs[(run, "ftsmc")].metrics[m]  # noqa: E731
-    p = lambda run, m: runs[(run, "pid")].metrics[m]  # noqa: E731
     claims = []
 
-    def compare(key: str, source: str, statement: str, run: str, metric: str, what: str) -> None:
-        a, b = f(run, metric), p(run, metric)
-        claims.append(
-            Claim(
-                key,
-                source,
-                statement,
-                f"`{run}` run: {what} (`{metric}`) of FTSMC < PID",
-                f"FTSMC {format_metric(a)}, PID {format_metric(b)} (ratio {_ratio(a, b)})",
-                bool(a < b),
-            )
-        )
+    def window(run: str) -> str:
+        p = runs[(run, "ftsmc")].params
+        return f"[{p['t_event']:g}, {p['t_end']:g}] s"
 
-    compare("tracking", "Fig. 2", "FTSMC tracks better than PID under the disturbance", "nominal", "rms_e1_post", "RMS of e1 over [20, 40] s")
+    def compare(key: str, source: str, statement: str, run: str, metric: str, what: str) -> None:
+        numbers = Comparison(runs[(run, "ftsmc")].metrics[metric], runs[(run, "pid")].metrics[metric])
+        claims.append(Claim(key, source, statement, f"`{run}` run: {what} (`{metric}`) of FTSMC < PID", numbers))
+
+    compare(
+        "tracking", "Fig. 2", "FTSMC tracks better than PID under the disturbance", "nominal", "rms_e1_post",
+        f"RMS of e1 over {window('nominal')}",
+    )
     compare("effort", "Fig. 3", "FTSMC uses less control effort", "nominal", "u_l2", "∫u² dt")
     compare("noise", "Fig. 5", "FTSMC's output oscillates less under noise", "noisy", "u_total_variation", "total variation Σ|Δu|")
-    compare("mass", "Fig. 6", "FTSMC is robust to the +1.5 kg", "noisy_mass", "rms_e1_post", "RMS of e1 over [20, 40] s")
+    compare(
+        "mass", "Fig. 6", "FTSMC is robust to the +1.5 kg", "noisy_mass", "rms_e1_post",
+        f"RMS of e1 over {window('noisy_mass')}",
+    )
     nominal = runs[("nominal", "ftsmc")]
     prm = nominal.params
-    bound = t_sigma(float(nominal.sigma[0]), prm["gamma"], prm["kappa"], prm["eta"])
-    entry, settle = nominal.metrics["sigma_entry"], nominal.metrics["sigma_settle_pre"]
-    holds = entry <= bound + prm["h"] and settle <= bound + prm["h"]
+    numbers = FiniteTime(
+        t_sigma=t_sigma(float(nominal.sigma[0]), prm["gamma"], prm["kappa"], prm["eta"]),
+        entry=nominal.metrics["sigma_entry"],
+        settle=nominal.metrics["sigma_settle_pre"],
+        h=prm["h"],
+    )
     claims.append(
         Claim(
             "finite_time",
             "Theorem 1",
             "σ converges in finite time",
-            f"`nominal` run, before the disturbance: |σ| ≤ {prm['sigma_band']:g} from no later than Lemma 1's t_σ + h on, up to 20 s",
-            f"t_σ = {format_metric(bound)} s; σ first in band at {format_metric(entry)} s; stays in band from {format_metric(settle)} s",
-            bool(holds),
+            f"`nominal` run, before the disturbance: |σ| ≤ {prm['sigma_band']:g} from no later than Lemma 1's t_σ + h on, "
+            f"up to {prm['t_event']:g} s",
+            numbers,
         )
     )
     compare("smooth", "Fig. 10", "FTSMC's output is smoother on the rig", "experiment", "u_total_variation", "total variation Σ|Δu|")
@@ -113,17 +194,14 @@ def _write_metrics(path: str, rows: list[tuple[str, Runs]]) -> None:
 
 
 def _figures(runs: Runs, out: str) -> list[tuple[int, str, str]]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI chooses Agg)
 
     from ftsmc.plotting import paper_figure
 
     made = []
     for run in PAPER_RUNS:
         pair = [runs[(run, c)] for c in CONTROLLERS]
-        for number, which in zip(FIGURES[run], ("states", "control")):
+        for number, which in zip(PAPER_FIGURES[run], ("states", "control")):
             name = f"fig{number:02d}_{run}_{which}.png"
             fig = paper_figure(pair, which, number, f"{run} run ({RUN_TITLES[run]})")
             fig.savefig(os.path.join(out, name), dpi=110)
@@ -133,20 +211,57 @@ def _figures(runs: Runs, out: str) -> list[tuple[int, str, str]]:
 
 
 def _metrics_table(runs: Runs) -> list[str]:
+    p = runs[(PAPER_RUNS[0], CONTROLLERS[0])].params
+    pre, post = f"[0,{p['t_event']:g})", f"[{p['t_event']:g},{p['t_end']:g}]"
     cols = [
-        ("rms_e1_pre", "RMS e1 [0,20) (m)"),
-        ("rms_e1_post", "RMS e1 [20,40] (m)"),
-        ("max_abs_e1_post", "max|e1| [20,40] (m)"),
-        ("itae", "ITAE (m·s²)"),
-        ("u_l2", "∫u² dt (m²s)"),
-        ("u_max_abs", "max|u| (m)"),
-        ("u_total_variation", "Σ|Δu| (m)"),
-        ("sigma_settle_pre", "σ in band from (s)"),
+        ("rms_e1_pre", f"RMS e1 {pre}"),
+        ("rms_e1_post", f"RMS e1 {post}"),
+        ("max_abs_e1_post", f"max|e1| {post}"),
+        ("itae", "ITAE"),
+        ("u_l2", "∫u² dt"),
+        ("u_max_abs", "max|u|"),
+        ("u_total_variation", "Σ|Δu|"),
+        ("sigma_settle_pre", "σ in band from"),
     ]
-    lines = ["| run | controller | " + " | ".join(h for _, h in cols) + " |", "|---|---|" + "---|" * len(cols)]
+    units = {m["name"]: m["unit"] for m in _core.metrics()}
+    heads = [f"{h} ({units[m]})" for m, h in cols]
+    lines = ["| run | controller | " + " | ".join(heads) + " |", "|---|---|" + "---|" * len(cols)]
     for (run, c), r in runs.items():
         lines.append(f"| {run} | {c} | " + " | ".join(format_metric(r.metrics[m]) for m, _ in cols) + " |")
     return lines
+
+
+#: What each FTSMC reading means, for the report's header.
+_READING_WORDS = {
+    ("accel", "plant"): "σ from the plant's true acceleration",
+    ("accel", "model"): "σ's ṡ from the nominal model",
+    ("phi_sdot", "model"): "Φ times the nominal ŝ' of eq. 8",
+    ("phi_sdot", "sigma"): "Φ times the ṡ that σ uses",
+}
+
+
+def _readings(p: dict[str, Any]) -> list[str]:
+    """The FTSMC readings a run used, from its parameters."""
+
+    def choice(name: str) -> str:
+        words = _READING_WORDS.get((name, p[name]))
+        return f"`{name}={p[name]}`" + (f" ({words})" if words else "")
+
+    return [
+        f"FTSMC readings used: {choice('accel')}, {choice('phi_sdot')},",
+        f"η = {_fraction(p['eta'])}, s_min = {p['s_min']:g}, μ = {p['mu']:g} (the printed ℓ), χ = {p['chi']:g} (the printed β).",
+    ]
+
+
+def _disturbance_chi(p: dict[str, Any]) -> list[str]:
+    """Eq. 9's requirement from the disturbance alone, with Φ at its least (λ), from the run's parameters."""
+    a = p["d_amp"] / p["m_hat"]  # the disturbance's acceleration on the nominal mass
+    need = (p["c1"] + p["c2"] * p["lam"]) * a + p["c2"] * a * p["d_omega"]
+    return [
+        f"Coulomb friction; after {p['d_on']:g} s the {p['d_amp']:g} N disturbance alone asks for "
+        f"χ ≥ (c1 + c2·Φ)·A_d/m̂ + c2·(A_d/m̂)·ω_d with Φ ≥ λ:",
+        f"({p['c1']:g} + {p['c2']:g}·{p['lam']:g})·{a:.3g} + {p['c2']:g}·{a:.3g}·{p['d_omega']:.3g} ≈ {need:.3g} or more.",
+    ]
 
 
 def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -161,15 +276,17 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     chi = chi_requirement(base[("nominal", "ftsmc")])
     elapsed = time.perf_counter() - start
 
+    prm = base[("nominal", "ftsmc")].params
+    runs_per_variant = len(PAPER_RUNS) * len(CONTROLLERS)
     lines = [
         "# ftsmc reproduction of Amirkhani, Mobayen et al. (IJARS 2019)",
         "",
         "Generated by `ftsmc reproduce`: every number below comes from runs made by this command,",
-        f"under MODEL.md's defaults (continuous-mode BS3, h = 0.01 s, noise seed {seed}) unless a row says otherwise.",
-        "FTSMC readings used: `accel=plant` (σ from the plant's true acceleration), `phi_sdot=model` (Φ times the",
-        "nominal ŝ' of eq. 8), η = 3/5, s_min = 1e-4, μ = 1.5 (the printed ℓ), χ = 2 (the printed β).",
+        f"under the defaults of `{MODEL_DOC}` in the ftsmc repository ({prm['mode']}-mode BS3, h = {prm['h']:g} s, "
+        f"noise seed {seed}) unless a row says otherwise.",
+        *_readings(prm),
         "",
-        "## The paper's claims under MODEL.md's defaults",
+        f"## The paper's claims under {MODEL_DOC}'s defaults",
         "",
         "| claim | source | test | numbers | holds? |",
         "|---|---|---|---|---|",
@@ -180,18 +297,15 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
         "",
         "## Which verdicts hinge on the step and on the choices the paper left open",
         "",
-        "Each row re-runs all eight simulations with one change; ✓ = the claim holds, ✗ = it does not.",
+        f"Each row re-runs all {runs_per_variant} simulations with one change; ✓ = the claim holds, ✗ = it does not.",
         "The number beside each mark is the FTSMC/PID ratio of the claim's metric (for Theorem 1: the time from",
-        "which σ stays in its band before 20 s, against Lemma 1's bound).",
+        f"which σ stays in its band before {prm['t_event']:g} s, against Lemma 1's bound).",
         "",
         "| variant | change | " + " | ".join(f"{c.source}: {c.key}" for c in verdicts["defaults"]) + " |",
         "|---|---|" + "---|" * len(verdicts["defaults"]),
     ]
-    for label, why, runs in study:
-        cells = []
-        for c in verdicts[label]:
-            number = c.evidence.split("ratio ")[-1].rstrip(")") if "ratio" in c.evidence else c.evidence.split("from ")[-1]
-            cells.append(f"{'✓' if c.holds else '✗'} {number}")
+    for label, why, _ in study:
+        cells = [f"{'✓' if c.holds else '✗'} {c.numbers.cell()}" for c in verdicts[label]]
         lines.append(f"| {label} | {why} | " + " | ".join(cells) + " |")
     keys = [c.key for c in verdicts["defaults"]]
     holds = {(label, c.key): c.holds for label, claims in verdicts.items() for c in claims}
@@ -199,27 +313,33 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     lines += [
         "",
         f"Verdicts that no variant changes: {', '.join(stable) if stable else 'none'}.",
-        "Verdicts that some variant flips: "
-        + (", ".join(k for k in keys if k not in stable) or "none")
-        + ".",
+        "Verdicts that some variant flips: " + (", ".join(k for k in keys if k not in stable) or "none") + ".",
         "",
         "## Theorem 1's assumption along the nominal run (eq. 9)",
         "",
         f"With χ = {chi.chi:g}, eq. 9's requirement |(c1 + c2Φ)(Δf + d) + c2(Δḟ + ḋ)| reaches {format_metric(chi.max_required)};",
         f"it is first violated at t = {format_metric(chi.first_violation)} s and violated on {100 * chi.violated_fraction:.1f} % of the samples.",
         "Friction switches make Δḟ a spike of order jump/h, so no finite χ satisfies eq. 9 at every instant of a run with",
-        "Coulomb friction; after 20 s the 5 N disturbance alone asks for χ ≈ (1 + 0.05·Φ)·5.3 + 0.05·5.3·π ≈ 9 or more.",
+        *_disturbance_chi(prm),
         "",
         "## Figures",
         "",
     ]
     for number, name, run in figures:
         lines += [f"### Fig. {number}: {run} run ({RUN_TITLES[run]})", "", f"![Fig. {number}]({name})", ""]
-    lines += ["## Metrics under MODEL.md's defaults", "", *_metrics_table(base), "", "`metrics.csv` holds every metric of every run of every variant.", ""]
+    lines += [
+        f"## Metrics under {MODEL_DOC}'s defaults",
+        "",
+        *_metrics_table(base),
+        "",
+        "`metrics.csv` holds every metric of every run of every variant.",
+        "",
+    ]
     lines += [
         "## How this was made",
         "",
-        f"`ftsmc reproduce --out {out}` ran {8 * len(VARIANTS)} closed-loop simulations and drew {len(figures)} figures in {elapsed:.1f} s.",
+        f"`ftsmc reproduce --out {out}` ran {runs_per_variant * len(VARIANTS)} closed-loop simulations and drew "
+        f"{len(figures)} figures in {elapsed:.1f} s.",
         "Metrics are accumulated during each run on the output grid t_n = n·h (trapezoidal integrals; e1 is the true error).",
         "",
     ]

@@ -1,0 +1,56 @@
+"""`ftsmc reproduce`: claims carry their numbers as data, and the report prints the values the runs used."""
+
+import math
+
+import pytest
+
+import ftsmc
+from ftsmc import reproduce
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return reproduce.run_all({"t_end": 21.0}, 0)  # past t_event = 20 s: every claim has its numbers
+
+
+def test_claims_carry_the_metrics_as_floats(runs):
+    claims = {c.key: c for c in reproduce.evaluate_claims(runs)}
+    tracking = claims["tracking"].numbers
+    assert tracking.ftsmc == runs[("nominal", "ftsmc")].metrics["rms_e1_post"]
+    assert tracking.pid == runs[("nominal", "pid")].metrics["rms_e1_post"]
+    assert tracking.ratio == tracking.ftsmc / tracking.pid
+    assert claims["tracking"].holds == (tracking.ftsmc < tracking.pid)
+    smooth = claims["smooth"].numbers
+    assert smooth.ftsmc == runs[("experiment", "ftsmc")].metrics["u_total_variation"]
+    ft = claims["finite_time"].numbers
+    nominal = runs[("nominal", "ftsmc")]
+    assert ft.settle == nominal.metrics["sigma_settle_pre"] and ft.entry == nominal.metrics["sigma_entry"]
+    p = nominal.params
+    assert ft.t_sigma == ftsmc.t_sigma(nominal.sigma[0], p["gamma"], p["kappa"], p["eta"]) and ft.h == p["h"]
+    for c in claims.values():
+        for value in vars(c.numbers).values():
+            assert isinstance(value, float)
+    assert "[20, 21] s" in claims["tracking"].test  # the window the runs used
+
+
+def test_a_comparison_with_a_zero_pid_metric_has_a_nan_ratio():
+    assert math.isnan(reproduce.Comparison(1.0, 0.0).ratio)
+    assert reproduce.Comparison(1.0, 0.0).cell() == "nan"
+
+
+def test_the_report_prints_the_readings_the_runs_used(tmp_path, monkeypatch):
+    used = {"t_end": 21.0, "eta": 5 / 7, "chi": 3.0, "mu": 1.25, "s_min": 1e-3, "accel": "model", "h": 0.005}
+    monkeypatch.setattr(reproduce, "VARIANTS", [("defaults", "a test's values", used)])
+    reproduce.reproduce(str(tmp_path), log=lambda line: None)
+    report = (tmp_path / "report.md").read_text()
+    assert "η = 5/7, s_min = 0.001, μ = 1.25 (the printed ℓ), χ = 3 (the printed β)" in report
+    assert "`accel=model`" in report and "`phi_sdot=model`" in report
+    assert "h = 0.005 s" in report and "`docs/model.md`" in report and "MODEL.md" not in report
+    assert "With χ = 3," in report
+    assert "ran 8 closed-loop simulations" in report
+
+
+def test_figures_are_numbered_as_the_engine_says(tmp_path, runs):
+    made = reproduce._figures(runs, str(tmp_path))
+    assert {(run, n) for n, _, run in made} == {(run, n) for run, pair in ftsmc.simulation.PAPER_FIGURES.items() for n in pair}
+    assert not hasattr(reproduce, "FIGURES")
