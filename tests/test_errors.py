@@ -33,18 +33,32 @@ def check_error(exc_info, name):
     assert err.allowed
 
 
-@settings(max_examples=300, deadline=None)
-@given(
-    name=st.sampled_from(REALS),
-    value=st.one_of(
-        st.floats(allow_nan=True, allow_infinity=True),
-        st.sampled_from([0.0, -0.0, 1.0, -1.0, 5e-324, -5e-324, 1e308, -1e308]),
+NON_FINITE = st.sampled_from([math.nan, math.inf, -math.inf])
+#: Values outside each range kind (drawn only from outside: no example can pass without the check).
+OUT_OF_RANGE = {
+    "finite": NON_FINITE,
+    "positive": st.one_of(NON_FINITE, st.floats(max_value=0.0, allow_infinity=False), st.sampled_from([0.0, -0.0, -5e-324])),
+    "nonnegative": st.one_of(NON_FINITE, st.floats(max_value=-5e-324, allow_infinity=False), st.sampled_from([-5e-324, -1e308])),
+    "nonzero": st.one_of(NON_FINITE, st.sampled_from([0.0, -0.0])),
+    "open_unit": st.one_of(
+        NON_FINITE,
+        st.floats(max_value=0.0, allow_infinity=False),
+        st.floats(min_value=1.0, allow_infinity=False),
+        st.sampled_from([0.0, -0.0, 1.0, 1e308, -5e-324]),
     ),
-)
-def test_out_of_range_values_are_refused_with_their_name(name, value):
+}
+
+
+def test_every_range_kind_has_out_of_range_values():
+    assert {SPECS[n]["range"] for n in REALS} <= set(OUT_OF_RANGE)
+
+
+@settings(max_examples=300, deadline=None)
+@given(data=st.data(), name=st.sampled_from(REALS))
+def test_out_of_range_values_are_refused_with_their_name(data, name):
     kind = SPECS[name]["range"]
-    if in_range(kind, value):
-        return  # in range: the range check itself has nothing to say; cross-checks are tested below
+    value = data.draw(OUT_OF_RANGE[kind], label="value")
+    assert not in_range(kind, value)
     with pytest.raises(ftsmc.ParameterError) as info:
         ftsmc.resolve_params("nominal", **{name: value})
     check_error(info, name)

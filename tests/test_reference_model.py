@@ -23,6 +23,9 @@ def test_engine_matches_independent_implementation(run, controller):
     for name in ("t", "x1", "x2", "u", "s", "sigma"):
         ours, theirs = getattr(result, name), ref[name]
         assert ours.shape == theirs.shape
+        # NaN only where a law has no such variable (the PID's s and σ): equal_nan may not hide a NaN elsewhere.
+        no_variable = controller == "pid" and name in ("s", "sigma")
+        assert (np.isnan(ours).all() and np.isnan(theirs).all()) if no_variable else np.isfinite(ours).all(), name
         scale = np.nanmax(np.abs(theirs)) if np.isfinite(theirs).any() else 1.0
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=RTOL * scale, equal_nan=True, err_msg=name)
 
