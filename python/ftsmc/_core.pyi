@@ -1,9 +1,33 @@
-"""Type stubs of the Rust binding (hand-written; see src/lib.rs)."""
+"""Type stubs of the Rust binding (hand-written from src/*.rs; checked by tests/test_stubs.py with mypy.stubtest)."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "simulate",
+    "t_sigma",
+    "t_s",
+    "sigma_band",
+    "s_band",
+    "resolve_params",
+    "noise_samples",
+    "vocabulary",
+    "range_names",
+    "metric_names",
+    "metrics",
+    "laws",
+    "paper_runs",
+    "step_rate",
+    "closest_names",
+    "SweepEngine",
+    "__version__",
+    "ENGINE_VERSION",
+    "NOISE_STREAM",
+    "RK3_STABILITY_LIMIT",
+    "STATUS_NAMES",
+]
 
 __version__: str
 ENGINE_VERSION: str
@@ -34,6 +58,7 @@ def t_s(s0: float, lam: float, mu: float, eta: float) -> float: ...
 def sigma_band(h: float, chi: float, kappa: float, gamma: float, eta: float) -> float: ...
 def s_band(sigma_band: float, mu: float, eta: float) -> float: ...
 
+@final
 class SweepEngine:
     """A checked sweep (see ftsmc.sweeps)."""
 
