@@ -46,7 +46,7 @@ def spec(runs: int, noise: bool = True) -> dict:
 
 
 # ---------------------------------------------------------------- numba peer
-NUMBA_SOURCE = r'''
+NUMBA_SOURCE = r"""
 from numba import njit, prange
 import math
 import numpy as np
@@ -124,7 +124,7 @@ def run_all(m_c, is_ftsmc, noise_scale, seed):
             z += H * (2.0 / 9.0 * d1[2] + 1.0 / 3.0 * d2[2] + 4.0 / 9.0 * d3[2])
         out[r] = math.sqrt(ise / (N_STEPS * H))
     return out
-'''
+"""
 
 
 def make_numba():
@@ -166,9 +166,17 @@ def numpy_run(m_c: np.ndarray, is_ftsmc: np.ndarray, noise_scale: float, seed: i
         sd = p["c1"] * e2 + p["c2"] * (acc + A * w * w * st)
         sigma = sd + p["lam"] * s + p["mu"] * np.sign(s) * np.abs(s) ** eta
         phi = p["lam"] + p["mu"] * eta * np.maximum(np.abs(s), p["s_min"]) ** (eta - 1.0)
-        udot = p["m_hat"] / (p["k_hat"] * p["c2"]) * (
-            p["c1"] * e2_hat + p["c2"] * (-a * x2m + A * w**3 * ct) + p["kappa"] * np.sign(sigma) * np.abs(sigma) ** eta
-            + p["gamma"] * sigma + p["chi"] * np.sign(sigma) + sdm * phi
+        udot = (
+            p["m_hat"]
+            / (p["k_hat"] * p["c2"])
+            * (
+                p["c1"] * e2_hat
+                + p["c2"] * (-a * x2m + A * w**3 * ct)
+                + p["kappa"] * np.sign(sigma) * np.abs(sigma) ** eta
+                + p["gamma"] * sigma
+                + p["chi"] * np.sign(sigma)
+                + sdm * phi
+            )
         )
         return x2, acc, np.where(is_ftsmc, udot, e1)
 
@@ -250,13 +258,18 @@ def main() -> None:
     for name, got in [("numba", numba_run(mc, isf, 0.0, 0)), ("numpy", numpy_run(mc, isf, 0.0, 0))]:
         np.testing.assert_allclose(got, check["rms_e1"].to_numpy(), rtol=1e-6, err_msg=name)
     sc = [scipy_run(mc[i], bool(isf[i])) for i in range(2)]
-    print(f"check: numba and numpy agree with ftsmc on 8 noise-free runs (rtol 1e-6); scipy RK23 adaptive RMS e1 {sc} vs ftsmc {list(check['rms_e1'][:2])}")
+    print(
+        f"check: numba and numpy agree with ftsmc on 8 noise-free runs (rtol 1e-6); scipy RK23 adaptive RMS e1 {sc} vs ftsmc {list(check['rms_e1'][:2])}"
+    )
 
     # ftsmc and numba alternate, repeat by repeat, so drift in the machine's speed hits both alike.
     numba_run(m_c[:16], is_ftsmc[:16], scale, 1)  # compile outside the timing
     pairs = {"ftsmc": [], "numba": []}
     for _ in range(args.repeats):
-        for name, fn in (("ftsmc", lambda: ftsmc.sweep(spec(runs), threads=args.threads, progress=False)), ("numba", lambda: numba_run(m_c, is_ftsmc, scale, 1))):
+        for name, fn in (
+            ("ftsmc", lambda: ftsmc.sweep(spec(runs), threads=args.threads, progress=False)),
+            ("numba", lambda: numba_run(m_c, is_ftsmc, scale, 1)),
+        ):
             t0 = time.perf_counter()
             fn()
             pairs[name].append(time.perf_counter() - t0)
@@ -271,10 +284,14 @@ def main() -> None:
     base = runs / results["ftsmc"][0]
     for name, (med, lo, hi, _) in results.items():
         rate = runs / med
-        print(f"{name:>6}: {rate:12,.0f} runs/s  ({runs / hi:,.0f} .. {runs / lo:,.0f})   ftsmc/{name} = {base / rate:6.2f}")
+        print(
+            f"{name:>6}: {rate:12,.0f} runs/s  ({runs / hi:,.0f} .. {runs / lo:,.0f})   ftsmc/{name} = {base / rate:6.2f}"
+        )
     if k:
         print(f"(scipy: {k} runs timed, extrapolated to {runs})")
-    print(f"ftsmc/numba per alternating pair: median {statistics.median(ratios):.2f} (min {ratios[0]:.2f}, max {ratios[-1]:.2f})")
+    print(
+        f"ftsmc/numba per alternating pair: median {statistics.median(ratios):.2f} (min {ratios[0]:.2f}, max {ratios[-1]:.2f})"
+    )
 
 
 if __name__ == "__main__":

@@ -8,10 +8,29 @@ matplotlib.use("Agg")
 def exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0, t_end=8.0):
     """The nominal run with the controller's model exact and every perturbation off."""
     return dict(
-        m_c=m_c, m_s=m_s, k=k, m_hat=m_c + m_s / 3, k_hat=k,
-        mu_s=0.0, mu_k=0.0, mu_hat=0.0, d_amp=0.0, dm=0.0, noise_amp=0.0,
-        c1=c1, c2=c2, lam=lam, mu=mu, eta=eta, kappa=kappa, gamma=gamma, chi=chi,
-        h=h, t_end=t_end, x1_0=x1_0, x2_0=x2_0,
+        m_c=m_c,
+        m_s=m_s,
+        k=k,
+        m_hat=m_c + m_s / 3,
+        k_hat=k,
+        mu_s=0.0,
+        mu_k=0.0,
+        mu_hat=0.0,
+        d_amp=0.0,
+        dm=0.0,
+        noise_amp=0.0,
+        c1=c1,
+        c2=c2,
+        lam=lam,
+        mu=mu,
+        eta=eta,
+        kappa=kappa,
+        gamma=gamma,
+        chi=chi,
+        h=h,
+        t_end=t_end,
+        x1_0=x1_0,
+        x2_0=x2_0,
     )
 
 
@@ -23,7 +42,9 @@ def interrupt_after(script, args, delay, timeout=60):
     import sys
     import time
 
-    with subprocess.Popen([sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
+    with subprocess.Popen(
+        [sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    ) as p:
         assert p.stdout.readline().strip() == "started"
         time.sleep(delay)
         sent = time.perf_counter()

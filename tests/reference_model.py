@@ -64,13 +64,17 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
         sigma = s_dot + p["lam"] * s + p["mu"] * sig(s, p["eta"])
         phi = p["lam"] + p["mu"] * p["eta"] * max(abs(s), p["s_min"]) ** (p["eta"] - 1)
         big_s = s_dot_model if p["phi_sdot"] == "model" else s_dot
-        u_dot = p["m_hat"] / (p["k_hat"] * p["c2"]) * (
-            p["c1"] * e2_hat
-            + p["c2"] * (f_dot - x2d_ddot)
-            + p["kappa"] * sig(sigma, p["eta"])
-            + p["gamma"] * sigma
-            + p["chi"] * sgn(sigma)
-            + big_s * phi
+        u_dot = (
+            p["m_hat"]
+            / (p["k_hat"] * p["c2"])
+            * (
+                p["c1"] * e2_hat
+                + p["c2"] * (f_dot - x2d_ddot)
+                + p["kappa"] * sig(sigma, p["eta"])
+                + p["gamma"] * sigma
+                + p["chi"] * sgn(sigma)
+                + big_s * phi
+            )
         )
         return (x2, acc, u_dot), u, s, sigma
 
@@ -101,7 +105,12 @@ def rhs_function(p: dict, controller: str):
     def f(t, y):
         x1, x2, z = y
         A, w = p["r_amp"], p["r_omega"]
-        x1d, x2d, x2d_dot, x2d_ddot = A * math.sin(w * t), A * w * math.cos(w * t), -A * w**2 * math.sin(w * t), -A * w**3 * math.cos(w * t)
+        x1d, x2d, x2d_dot, x2d_ddot = (
+            A * math.sin(w * t),
+            A * w * math.cos(w * t),
+            -A * w**2 * math.sin(w * t),
+            -A * w**3 * math.cos(w * t),
+        )
         e1, e2 = x1 - x1d, x2 - x2d
         m = m0 + (p["dm"] if t >= p["t_m"] else 0.0)
         fd = p["d_amp"] * math.sin(p["d_omega"] * t) if t >= p["d_on"] else 0.0
@@ -122,8 +131,17 @@ def rhs_function(p: dict, controller: str):
         sd = p["c1"] * e2 + p["c2"] * (acc - x2d_dot)
         sigma = sd + p["lam"] * s + p["mu"] * sig(s, p["eta"])
         phi = p["lam"] + p["mu"] * p["eta"] * max(abs(s), p["s_min"]) ** (p["eta"] - 1)
-        u_dot = p["m_hat"] / (p["k_hat"] * p["c2"]) * (
-            p["c1"] * e2_hat + p["c2"] * (-a * x2 - x2d_ddot) + p["kappa"] * sig(sigma, p["eta"]) + p["gamma"] * sigma + p["chi"] * sgn(sigma) + sdm * phi
+        u_dot = (
+            p["m_hat"]
+            / (p["k_hat"] * p["c2"])
+            * (
+                p["c1"] * e2_hat
+                + p["c2"] * (-a * x2 - x2d_ddot)
+                + p["kappa"] * sig(sigma, p["eta"])
+                + p["gamma"] * sigma
+                + p["chi"] * sgn(sigma)
+                + sdm * phi
+            )
         )
         return (x2, acc, u_dot), u
 

@@ -84,7 +84,9 @@ def test_lemma1_bounds():
     a, b, v0 = 2 * gamma, 2**eb * kappa, sigma0**2 / 2
     expected = 1 / (a * (1 - eb)) * math.log((a * v0 ** (1 - eb) + b) / b)
     assert ftsmc.t_sigma(sigma0, gamma, kappa, eta) == pytest.approx(expected, rel=1e-14)
-    assert ftsmc.t_s(0.01, 10, 1.5, 0.6) == pytest.approx(1 / (10 * 0.4) * math.log((10 * 0.01**0.4 + 1.5) / 1.5), rel=1e-14)
+    assert ftsmc.t_s(0.01, 10, 1.5, 0.6) == pytest.approx(
+        1 / (10 * 0.4) * math.log((10 * 0.01**0.4 + 1.5) / 1.5), rel=1e-14
+    )
     r = ftsmc.simulate("nominal", "ftsmc")
     bounds = ftsmc.finite_time_bounds(r)
     assert bounds["sigma0"] == r.sigma[0] and bounds["t_sigma"] > 0
@@ -95,7 +97,9 @@ def test_lemma1_bounds():
 
 
 def test_chi_requirement_along_a_run():
-    quiet = ftsmc.chi_requirement(ftsmc.simulate("nominal", "ftsmc", **{"mu_s": 0.0, "mu_k": 0.0, "mu_hat": 0.0, "d_amp": 0.0}))
+    quiet = ftsmc.chi_requirement(
+        ftsmc.simulate("nominal", "ftsmc", **{"mu_s": 0.0, "mu_k": 0.0, "mu_hat": 0.0, "d_amp": 0.0})
+    )
     # Frictionless, undisturbed, exact stiffness and nominal mass: nothing to reject.
     assert quiet.max_required < 1e-6 and quiet.satisfied
     disturbed = ftsmc.chi_requirement(ftsmc.simulate("nominal", "ftsmc", mu_s=0.0, mu_k=0.0, mu_hat=0.0))

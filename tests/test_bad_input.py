@@ -32,8 +32,28 @@ AXIS_KINDS = ("values", "linspace", "logspace", "uniform", "loguniform", "normal
 
 #: Numbers at the edges of float64 and of every range in the vocabulary.
 EDGE_NUMBERS = st.sampled_from(
-    [math.nan, math.inf, -math.inf, 0.0, -0.0, 5e-324, -5e-324, 2.2250738585072014e-308, 1e-300, 1e300, -1e300,
-     1.7976931348623157e308, -1.7976931348623157e308, 1.0, -1.0, 0.5, 1 - 2**-53, 2**53, -(2**63), 2**64 - 1]
+    [
+        math.nan,
+        math.inf,
+        -math.inf,
+        0.0,
+        -0.0,
+        5e-324,
+        -5e-324,
+        2.2250738585072014e-308,
+        1e-300,
+        1e300,
+        -1e300,
+        1.7976931348623157e308,
+        -1.7976931348623157e308,
+        1.0,
+        -1.0,
+        0.5,
+        1 - 2**-53,
+        2**53,
+        -(2**63),
+        2**64 - 1,
+    ]
 )
 NUMBERS = st.one_of(EDGE_NUMBERS, st.floats(allow_nan=True, allow_infinity=True), st.integers(-(2**70), 2**70))
 WRONG_TYPES = st.one_of(
@@ -79,7 +99,9 @@ def run_simulate(overrides: dict) -> None:
     assert r.status in ("completed", "diverged")
     event(f"run {r.status}")
     for w in caught:
-        assert issubclass(w.category, RuntimeWarning) and "too large for these ftsmc gains" in str(w.message), str(w.message)
+        assert issubclass(w.category, RuntimeWarning) and "too large for these ftsmc gains" in str(w.message), str(
+            w.message
+        )
         event("stiffness RuntimeWarning")
 
 
@@ -105,7 +127,11 @@ def test_unknown_parameter_names_are_refused(name, value):
 
 
 @CAMPAIGN
-@given(run=st.one_of(st.text(max_size=10), WRONG_TYPES), controller=st.one_of(st.text(max_size=10), WRONG_TYPES), seed=st.one_of(ANY_VALUE, st.integers()))
+@given(
+    run=st.one_of(st.text(max_size=10), WRONG_TYPES),
+    controller=st.one_of(st.text(max_size=10), WRONG_TYPES),
+    seed=st.one_of(ANY_VALUE, st.integers()),
+)
 def test_run_controller_and_seed_are_checked(run, controller, seed):
     try:
         r = ftsmc.simulate(run, controller, seed=seed, t_end=0.1)
@@ -140,11 +166,15 @@ def axis_strategy():
 
 FIELD_VALUES = {
     "run": st.one_of(st.text(max_size=10), WRONG_TYPES, NUMBERS),
-    "controllers": st.one_of(st.lists(st.one_of(st.sampled_from(["ftsmc", "pid"]), st.text(max_size=5), WRONG_TYPES), max_size=3), ANY_VALUE),
+    "controllers": st.one_of(
+        st.lists(st.one_of(st.sampled_from(["ftsmc", "pid"]), st.text(max_size=5), WRONG_TYPES), max_size=3), ANY_VALUE
+    ),
     "seeds": ANY_VALUE,
     "samples": ANY_VALUE,
     "seed": ANY_VALUE,
-    "set": st.one_of(st.dictionaries(st.one_of(st.sampled_from(NAMES), UNKNOWN_NAMES), ANY_VALUE, max_size=3), ANY_VALUE),
+    "set": st.one_of(
+        st.dictionaries(st.one_of(st.sampled_from(NAMES), UNKNOWN_NAMES), ANY_VALUE, max_size=3), ANY_VALUE
+    ),
     "axes": st.one_of(st.lists(axis_strategy(), max_size=3), ANY_VALUE),
 }
 
@@ -154,7 +184,9 @@ def mutated_spec():
     field_edits = st.dictionaries(st.sampled_from(FIELDS), st.none(), min_size=1, max_size=3).flatmap(
         lambda keys: st.fixed_dictionaries({k: FIELD_VALUES[k] for k in keys})
     )
-    unknown = st.dictionaries(st.text(min_size=1, max_size=8).filter(lambda k: k not in FIELDS), ANY_VALUE, min_size=1, max_size=1)
+    unknown = st.dictionaries(
+        st.text(min_size=1, max_size=8).filter(lambda k: k not in FIELDS), ANY_VALUE, min_size=1, max_size=1
+    )
     return st.one_of(field_edits, unknown).map(lambda edits: {**BASE_SPEC, **edits})
 
 
@@ -236,14 +268,20 @@ def test_arbitrary_text_as_a_toml_file_is_refused_or_accepted_never_crashes(text
 
 
 @CAMPAIGN
-@given(threads=ANY_VALUE, output=st.one_of(st.sampled_from(["pandas", "arrow", "numpy"]), st.text(max_size=6), WRONG_TYPES),
-       chunk_size=st.one_of(st.none(), ANY_VALUE), max_seconds=st.one_of(st.none(), ANY_VALUE))
+@given(
+    threads=ANY_VALUE,
+    output=st.one_of(st.sampled_from(["pandas", "arrow", "numpy"]), st.text(max_size=6), WRONG_TYPES),
+    chunk_size=st.one_of(st.none(), ANY_VALUE),
+    max_seconds=st.one_of(st.none(), ANY_VALUE),
+)
 def test_sweep_arguments_are_checked(threads, output, chunk_size, max_seconds):
     spec = {"run": "nominal", "controllers": ["pid"], "set": {"t_end": 0.2}}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # max_seconds stops are documented warnings
-            rows = ftsmc.sweep(spec, threads=threads, output=output, chunk_size=chunk_size, max_seconds=max_seconds, progress=False)
+            rows = ftsmc.sweep(
+                spec, threads=threads, output=output, chunk_size=chunk_size, max_seconds=max_seconds, progress=False
+            )
     except ftsmc.ParameterError as err:
         documented(err, {"threads", "output", "chunk_size", "max_seconds"})
         event("ParameterError")

@@ -12,12 +12,28 @@ import ftsmc
 
 
 def ftsmc_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
 
 
 def test_simulate_writes_the_csv(tmp_path):
     out = tmp_path / "run.csv"
-    p = ftsmc_cli("simulate", "--run", "noisy_mass", "--controller", "ftsmc", "--set", "chi=5", "--set", "eta=0.714", "--seed", "4", "--out", str(out))
+    p = ftsmc_cli(
+        "simulate",
+        "--run",
+        "noisy_mass",
+        "--controller",
+        "ftsmc",
+        "--set",
+        "chi=5",
+        "--set",
+        "eta=0.714",
+        "--seed",
+        "4",
+        "--out",
+        str(out),
+    )
     assert p.returncode == 0, p.stderr
     with open(out) as fh:
         header = next(csv.reader(fh))
@@ -30,7 +46,9 @@ def test_simulate_writes_the_csv(tmp_path):
 
 def test_choices_through_set(tmp_path):
     out = tmp_path / "run.csv"
-    p = ftsmc_cli("simulate", "--controller", "pid", "--set", "friction=sign", "--set", "mode=sampled", "--out", str(out))
+    p = ftsmc_cli(
+        "simulate", "--controller", "pid", "--set", "friction=sign", "--set", "mode=sampled", "--out", str(out)
+    )
     assert p.returncode == 0, p.stderr
     assert np.isnan(np.loadtxt(out, delimiter=",", skiprows=1)[:, 6]).all()
 
@@ -46,7 +64,14 @@ def test_help_lists_parameters_with_units():
 
 
 def test_bad_input_is_one_line_and_status_2(tmp_path):
-    for args in (["--set", "eta=1.5"], ["--set", "friction=viscous"], ["--set", "chii=2"], ["--run", "bogus"], ["--set", "noequals"], ["--seed", "x"]):
+    for args in (
+        ["--set", "eta=1.5"],
+        ["--set", "friction=viscous"],
+        ["--set", "chii=2"],
+        ["--run", "bogus"],
+        ["--set", "noequals"],
+        ["--seed", "x"],
+    ):
         p = ftsmc_cli("simulate", *args, "--out", str(tmp_path / "x.csv"))
         assert p.returncode == 2, (args, p.stderr)
         assert "Traceback" not in p.stderr
@@ -68,7 +93,18 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     assert [f[:5] for f in pngs] == ["fig02", "fig03", "fig04", "fig05", "fig06", "fig07", "fig09", "fig10"]
     assert {"metrics.csv", "report.md"} <= files
     report = (out / "report.md").read_text()
-    for claim in ("Fig. 2", "Fig. 3", "Fig. 5", "Fig. 6", "Theorem 1", "Fig. 10", "h/2", "accel=model", "phi_sdot=sigma", "chi=10"):
+    for claim in (
+        "Fig. 2",
+        "Fig. 3",
+        "Fig. 5",
+        "Fig. 6",
+        "Theorem 1",
+        "Fig. 10",
+        "h/2",
+        "accel=model",
+        "phi_sdot=sigma",
+        "chi=10",
+    ):
         assert claim in report
     with open(out / "metrics.csv") as fh:
         rows = list(csv.DictReader(fh))

@@ -37,8 +37,12 @@ NON_FINITE = st.sampled_from([math.nan, math.inf, -math.inf])
 #: Values outside each range kind (drawn only from outside: no example can pass without the check).
 OUT_OF_RANGE = {
     "finite": NON_FINITE,
-    "positive": st.one_of(NON_FINITE, st.floats(max_value=0.0, allow_infinity=False), st.sampled_from([0.0, -0.0, -5e-324])),
-    "nonnegative": st.one_of(NON_FINITE, st.floats(max_value=-5e-324, allow_infinity=False), st.sampled_from([-5e-324, -1e308])),
+    "positive": st.one_of(
+        NON_FINITE, st.floats(max_value=0.0, allow_infinity=False), st.sampled_from([0.0, -0.0, -5e-324])
+    ),
+    "nonnegative": st.one_of(
+        NON_FINITE, st.floats(max_value=-5e-324, allow_infinity=False), st.sampled_from([-5e-324, -1e308])
+    ),
     "nonzero": st.one_of(NON_FINITE, st.sampled_from([0.0, -0.0])),
     "open_unit": st.one_of(
         NON_FINITE,

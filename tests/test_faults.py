@@ -74,7 +74,13 @@ def kill_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
     frames_equal(reference, pd.read_parquet(out))
     duration = float(line[1])
     parts_dir = lambda o: o.with_name(o.name + ".parts")  # noqa: E731
-    phases = {"before the first chunk": 0, "between chunks": 0, "every chunk, during the merge": 0, "merged, folder not yet removed": 0, "finished": 0}
+    phases = {
+        "before the first chunk": 0,
+        "between chunks": 0,
+        "every chunk, during the merge": 0,
+        "merged, folder not yet removed": 0,
+        "finished": 0,
+    }
     rows_lost = 0
     partial_rows = []
     for trial in range(trials):
@@ -103,10 +109,18 @@ def kill_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
         assert not parts_dir(out).exists()
         # Nothing of ours is left beside it: no temporary merge file, no half-made folder.
         assert [n for n in os.listdir(tmp_path) if n.startswith(f".{out.name}.")] == []
-        same = (resumed.reset_index(drop=True) == reference.reset_index(drop=True)) | (resumed.isna() & reference.isna())
+        same = (resumed.reset_index(drop=True) == reference.reset_index(drop=True)) | (
+            resumed.isna() & reference.isna()
+        )
         rows_lost += int(len(reference) - same.all(axis=1).sum()) + abs(len(reference) - len(resumed))
         frames_equal(reference, resumed)
-    return {"trials": trials, "phases": phases, "rows_lost": rows_lost, "partial_rows": partial_rows, "writer_seconds": duration}
+    return {
+        "trials": trials,
+        "phases": phases,
+        "rows_lost": rows_lost,
+        "partial_rows": partial_rows,
+        "writer_seconds": duration,
+    }
 
 
 def test_sigkill_while_writing_loses_no_row(tmp_path):
@@ -210,4 +224,6 @@ def test_a_sweep_where_a_fifth_of_the_points_diverge_completes_and_keeps_the_res
         alone = ftsmc.rerun(spec, int(i)).metrics
         got = rows.loc[rows["index"] == i, names].iloc[0]
         # Exact equality (NaN, for an empty window, equals NaN here).
-        np.testing.assert_array_equal(np.array([alone[n] for n in names]), got.to_numpy(dtype=float), err_msg=f"run {i}")
+        np.testing.assert_array_equal(
+            np.array([alone[n] for n in names]), got.to_numpy(dtype=float), err_msg=f"run {i}"
+        )

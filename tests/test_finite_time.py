@@ -19,10 +19,20 @@ from conftest import exact_plant
 
 @settings(max_examples=int(__import__("os").environ.get("FTSMC_FT_EXAMPLES", "60")), deadline=None)
 @given(
-    m_c=st.floats(0.3, 3.0), m_s=st.floats(0.0, 1.0), k=st.floats(50.0, 400.0),
-    c1=st.floats(0.2, 3.0), c2=st.floats(0.02, 0.2), lam=st.floats(1.0, 20.0), mu=st.floats(0.2, 3.0),
-    eta=st.floats(0.5, 0.95), kappa=st.floats(0.5, 5.0), gamma=st.floats(1.0, 10.0), chi=st.floats(0.5, 5.0),
-    h=st.sampled_from([0.01, 0.005, 0.002]), x1_0=st.floats(-0.05, 0.05), x2_0=st.floats(-0.2, 0.2),
+    m_c=st.floats(0.3, 3.0),
+    m_s=st.floats(0.0, 1.0),
+    k=st.floats(50.0, 400.0),
+    c1=st.floats(0.2, 3.0),
+    c2=st.floats(0.02, 0.2),
+    lam=st.floats(1.0, 20.0),
+    mu=st.floats(0.2, 3.0),
+    eta=st.floats(0.5, 0.95),
+    kappa=st.floats(0.5, 5.0),
+    gamma=st.floats(1.0, 10.0),
+    chi=st.floats(0.5, 5.0),
+    h=st.sampled_from([0.01, 0.005, 0.002]),
+    x1_0=st.floats(-0.05, 0.05),
+    x2_0=st.floats(-0.2, 0.2),
 )
 def test_finite_time_convergence(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0):
     # Keep h·(largest u-dynamics rate) inside explicit RK3's stability interval (≈ 2.5) with margin.
@@ -31,7 +41,9 @@ def test_finite_time_convergence(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma
     # while the grid resolves the e1 dynamics (h·c1/c2 ≤ 1/2; hypothesis found
     # grid-scale chattering of s at h·c1/c2 = 1.28).
     assume(h * c1 / c2 <= 0.5)
-    r = ftsmc.simulate("nominal", "ftsmc", **exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0))
+    r = ftsmc.simulate(
+        "nominal", "ftsmc", **exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0)
+    )
     assert r.ok
 
     t_sig = ftsmc.t_sigma(r.sigma[0], gamma, kappa, eta)

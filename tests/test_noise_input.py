@@ -81,7 +81,7 @@ def test_no_non_floating_dtype_gets_through(noise):
     noise=hnp.arrays(
         st.sampled_from([np.float16, np.float32, np.float64]),
         (ROWS, 2),
-        elements=st.floats(-2.0**-10, 2.0**-10, width=16),
+        elements=st.floats(-(2.0**-10), 2.0**-10, width=16),
     )
 )
 def test_every_floating_dtype_is_used_exactly(noise):

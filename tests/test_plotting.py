@@ -28,7 +28,9 @@ SCRIPT = textwrap.dedent(
 
 def test_library_plots_keep_the_callers_backend(tmp_path):
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}
-    p = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True, text=True, env=env, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True, text=True, env=env, timeout=300
+    )
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == "svg"
     assert (tmp_path / "map.png").stat().st_size > 1000

@@ -52,5 +52,7 @@ def test_the_report_prints_the_readings_the_runs_used(tmp_path, monkeypatch):
 
 def test_figures_are_numbered_as_the_engine_says(tmp_path, runs):
     made = reproduce._figures(runs, str(tmp_path))
-    assert {(run, n) for n, _, run in made} == {(run, n) for run, pair in ftsmc.simulation.PAPER_FIGURES.items() for n in pair}
+    assert {(run, n) for n, _, run in made} == {
+        (run, n) for run, pair in ftsmc.simulation.PAPER_FIGURES.items() for n in pair
+    }
     assert not hasattr(reproduce, "FIGURES")

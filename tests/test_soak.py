@@ -28,7 +28,11 @@ SPEC = {
     "samples": 1000,
     "seed": 5,
     "set": {"t_end": 20.0},
-    "axes": [{"name": "m_c", "lhs": [0.6, 2.0]}, {"name": "d_amp", "sobol": [0.0, 10.0]}, {"name": "chi", "loguniform": [0.5, 20.0]}],
+    "axes": [
+        {"name": "m_c", "lhs": [0.6, 2.0]},
+        {"name": "d_amp", "sobol": [0.0, 10.0]},
+        {"name": "chi", "loguniform": [0.5, 20.0]},
+    ],
 }
 
 

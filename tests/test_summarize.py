@@ -12,7 +12,9 @@ def test_a_threshold_parses():
     assert parse_threshold("rms_e1>0") == ("rms_e1", ">", 0.0)
 
 
-@pytest.mark.parametrize("text", ["max_abs_e1_post", "max_abs_e1_post=0.1", "<=0.1", "rms_e1 <= 1 2", "rms_e1<=x", "rms_e1<=0.1s"])
+@pytest.mark.parametrize(
+    "text", ["max_abs_e1_post", "max_abs_e1_post=0.1", "<=0.1", "rms_e1 <= 1 2", "rms_e1<=x", "rms_e1<=0.1s"]
+)
 def test_a_malformed_threshold_is_a_syntax_error(text):
     with pytest.raises(ftsmc.SpecSyntaxError) as info:
         parse_threshold(text)

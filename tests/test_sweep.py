@@ -43,7 +43,17 @@ def frames_equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
 def test_rows_columns_and_counts():
     df = ftsmc.sweep(SPEC, threads=2)
     assert len(df) == N_RUNS and list(df["index"]) == list(range(N_RUNS))
-    assert list(df.columns[:9]) == ["index", "point", "noise_seed", "controller", "mu_s", "m_c", "d_amp", "k", "friction"]
+    assert list(df.columns[:9]) == [
+        "index",
+        "point",
+        "noise_seed",
+        "controller",
+        "mu_s",
+        "m_c",
+        "d_amp",
+        "k",
+        "friction",
+    ]
     assert set(ftsmc.metric_names()) <= set(df.columns)
     assert set(df["controller"]) == {"ftsmc", "pid"} and set(df["friction"]) == {"karnopp", "sign"}
     assert (df["status"] == "completed").all()
@@ -231,16 +241,35 @@ def test_dask_local_cluster_gives_identical_rows(tmp_path):
 
 def test_cli_sweep_and_summarize(tmp_path):
     cfg = tmp_path / "s.toml"
-    cfg.write_text('run = "noisy"\nsamples = 8\nseed = 2\n[set]\nt_end = 3.0\n[[axes]]\nname = "mu_s"\nuniform = [0.1, 0.4]\n[[axes]]\nname = "d_amp"\nlinspace = [0, 6, 3]\n')
+    cfg.write_text(
+        'run = "noisy"\nsamples = 8\nseed = 2\n[set]\nt_end = 3.0\n[[axes]]\nname = "mu_s"\nuniform = [0.1, 0.4]\n[[axes]]\nname = "d_amp"\nlinspace = [0, 6, 3]\n'
+    )
     out = tmp_path / "r.parquet"
-    run = lambda *a: subprocess.run([sys.executable, "-m", "ftsmc.cli", *a], capture_output=True, text=True, timeout=300)  # noqa: E731
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", *a], capture_output=True, text=True, timeout=300
+    )  # noqa: E731
     p = run("sweep", str(cfg), "--out", str(out), "--threads", "2")
     assert p.returncode == 0, p.stderr
     assert len(pd.read_parquet(out)) == 8 * 3 * 2
     png = tmp_path / "map.png"
-    p = run("summarize", str(out), "--threshold", "max_abs_e1_post<=0.01", "--map", "mu_s", "d_amp", "rms_e1_post", "--png", str(png))
+    p = run(
+        "summarize",
+        str(out),
+        "--threshold",
+        "max_abs_e1_post<=0.01",
+        "--map",
+        "mu_s",
+        "d_amp",
+        "rms_e1_post",
+        "--png",
+        str(png),
+    )
     assert p.returncode == 0, p.stderr
-    assert "controller ftsmc" in p.stdout and "controller pid" in p.stdout and "share with max_abs_e1_post <= 0.01" in p.stdout
+    assert (
+        "controller ftsmc" in p.stdout
+        and "controller pid" in p.stdout
+        and "share with max_abs_e1_post <= 0.01" in p.stdout
+    )
     assert png.stat().st_size > 1000
     p = run("summarize", str(out), "--threshold", "bogus<1")
     assert p.returncode == 2 and "threshold" in p.stderr
@@ -303,14 +332,21 @@ def test_toml_specs_are_read_without_tomllib_and_errors_name_the_file_place(tmp_
     import ast
 
     source = Path(ftsmc.sweeps.__file__).read_text()
-    imported = {a.name for n in ast.walk(ast.parse(source)) if isinstance(n, (ast.Import, ast.ImportFrom)) for a in n.names}
+    imported = {
+        a.name for n in ast.walk(ast.parse(source)) if isinstance(n, (ast.Import, ast.ImportFrom)) for a in n.names
+    }
     imported |= {n.module for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ImportFrom)}
     assert "tomllib" not in imported and "tomli" not in imported  # Python 3.10 has neither
     good = tmp_path / "s.toml"
     good.write_text('run = "noisy"\nsamples = 3\n[set]\nt_end = 0.5\n[[axes]]\nname = "m_c"\nuniform = [0.6, 1.2]\n')
     spec = ftsmc.SweepSpec.from_toml(good)
     assert spec.n_runs == 6 and spec.spec["samples"] == 3 and spec.spec["seeds"] == 1  # the canonical dict
-    assert spec.to_json() == ftsmc.SweepSpec({"run": "noisy", "samples": 3, "set": {"t_end": 0.5}, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}).to_json()
+    assert (
+        spec.to_json()
+        == ftsmc.SweepSpec(
+            {"run": "noisy", "samples": 3, "set": {"t_end": 0.5}, "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+        ).to_json()
+    )
     bad = tmp_path / "bad.toml"
     bad.write_text('run = "noisy"\nsamples = = 3\n')
     with pytest.raises(ftsmc.SpecSyntaxError) as info:
@@ -333,14 +369,25 @@ def test_no_module_imports_a_private_name_from_another():
     for path in Path(ftsmc.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ftsmc"):
-                found += [f"{path.name}: from {node.module} import {a.name}" for a in node.names if a.name.startswith("_") and not a.name.startswith("__") and a.name != "_core"]
+                found += [
+                    f"{path.name}: from {node.module} import {a.name}"
+                    for a in node.names
+                    if a.name.startswith("_") and not a.name.startswith("__") and a.name != "_core"
+                ]
     assert found == []
 
 
 def test_distributed_and_sweeps_do_not_import_each_other():
     import ast
 
-    for name, other in (("distributed", "ftsmc.sweeps"), ("rows", "ftsmc.sweeps"), ("rows", "ftsmc.distributed"), ("store", "ftsmc.sweeps")):
+    for name, other in (
+        ("distributed", "ftsmc.sweeps"),
+        ("rows", "ftsmc.sweeps"),
+        ("rows", "ftsmc.distributed"),
+        ("store", "ftsmc.sweeps"),
+    ):
         tree = ast.parse(Path(ftsmc.__file__).with_name(f"{name}.py").read_text())
-        modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} | {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} | {
+            a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names
+        }
         assert other not in modules, (name, other)

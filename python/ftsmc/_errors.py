@@ -91,14 +91,19 @@ ERROR_CLASSES["invalid"] = InvalidSpecError
 def parameter_error(name: str, value: object, allowed: str) -> OutOfRangeError:
     """An :class:`OutOfRangeError` for ``name``, worded as the engine words one."""
     return OutOfRangeError(
-        f"parameter `{name}` = {value!r} is out of range: allowed {allowed}", parameter=name, value=value, allowed=allowed
+        f"parameter `{name}` = {value!r} is out of range: allowed {allowed}",
+        parameter=name,
+        value=value,
+        allowed=allowed,
     )
 
 
 def wrong_type(name: str, value: object, expected: str) -> WrongTypeError:
     """A :class:`WrongTypeError` for ``name``."""
     got = f"{type(value).__name__} {value!r}"
-    return WrongTypeError(f"parameter `{name}` expects {expected}, got {got}", parameter=name, value=value, allowed=expected)
+    return WrongTypeError(
+        f"parameter `{name}` expects {expected}, got {got}", parameter=name, value=value, allowed=expected
+    )
 
 
 def unknown_name(name: str, value: str, known: Sequence[str], what: str = "name") -> UnknownNameError:
@@ -120,7 +125,10 @@ def unknown_name(name: str, value: str, known: Sequence[str], what: str = "name"
 def unreadable_file(name: str, path: object, reason: str) -> UnreadableFileError:
     """An :class:`UnreadableFileError` for the file ``path`` given as ``name``."""
     return UnreadableFileError(
-        f"parameter `{name}`: cannot read {str(path)!r}: {reason}", parameter=name, value=str(path), allowed="a readable file"
+        f"parameter `{name}`: cannot read {str(path)!r}: {reason}",
+        parameter=name,
+        value=str(path),
+        allowed="a readable file",
     )
 
 

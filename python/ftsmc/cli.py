@@ -63,7 +63,10 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
         if not sep or not name:
             allowed = "name=value, e.g. --set chi=5"
             raise SpecSyntaxError(
-                f"parameter `--set`: cannot parse {item!r}: expected {allowed}", parameter="--set", value=item, allowed=allowed
+                f"parameter `--set`: cannot parse {item!r}: expected {allowed}",
+                parameter="--set",
+                value=item,
+                allowed=allowed,
             )
         try:
             out[name] = float(text)
@@ -94,9 +97,17 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_parameter_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sim.add_argument("--run", default="nominal", help=f"paper run to start from: {', '.join(PAPER_RUNS)} (default nominal)")
+    sim.add_argument(
+        "--run", default="nominal", help=f"paper run to start from: {', '.join(PAPER_RUNS)} (default nominal)"
+    )
     sim.add_argument("--controller", default="ftsmc", help=f"controller: {', '.join(CONTROLLERS)} (default ftsmc)")
-    sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override one parameter (repeatable); see below")
+    sim.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one parameter (repeatable); see below",
+    )
     sim.add_argument("--seed", type=str, default="0", help="seed of the measurement-noise stream (default 0)")
     sim.add_argument("--out", required=True, help="CSV file to write")
 
@@ -123,8 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sw.add_argument("config", help="the sweep's TOML file")
     sw.add_argument("--out", required=True, help="Parquet file to write")
-    sw.add_argument("--threads", type=int, default=None, help="worker threads (default: every core); results do not depend on it")
-    sw.add_argument("--scheduler", default=None, help="address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument(
+        "--threads", type=int, default=None, help="worker threads (default: every core); results do not depend on it"
+    )
+    sw.add_argument(
+        "--scheduler", default=None, help="address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786"
+    )
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--fresh", action="store_true", help="discard an unfinished sweep at --out instead of resuming it")
     sw.add_argument(
@@ -142,8 +157,19 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sm.add_argument("results", help="Parquet file written by `ftsmc sweep`")
-    sm.add_argument("--threshold", action="append", default=[], metavar="METRIC<=VALUE", help="e.g. max_abs_e1_post<=0.001 (repeatable; <, <=, >, >=)")
-    sm.add_argument("--map", nargs=3, metavar=("X", "Y", "METRIC"), help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG")
+    sm.add_argument(
+        "--threshold",
+        action="append",
+        default=[],
+        metavar="METRIC<=VALUE",
+        help="e.g. max_abs_e1_post<=0.001 (repeatable; <, <=, >, >=)",
+    )
+    sm.add_argument(
+        "--map",
+        nargs=3,
+        metavar=("X", "Y", "METRIC"),
+        help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG",
+    )
     sm.add_argument("--png", default="map.png", help="file for --map (default map.png)")
     return parser
 
@@ -207,7 +233,15 @@ def _sweep(args: argparse.Namespace) -> int:
         client = Client(args.scheduler)
     started = time.perf_counter()
     try:
-        sweep(spec, threads=args.threads, out=args.out, client=client, progress=False if args.no_progress else None, resume=not args.fresh, overwrite=args.overwrite)
+        sweep(
+            spec,
+            threads=args.threads,
+            out=args.out,
+            client=client,
+            progress=False if args.no_progress else None,
+            resume=not args.fresh,
+            overwrite=args.overwrite,
+        )
     except KeyboardInterrupt:
         print("ftsmc: interrupted; run the same command again to resume", file=sys.stderr)
         return 130

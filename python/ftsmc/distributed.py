@@ -28,7 +28,9 @@ def run_chunk(spec_json: str, start: int, end: int, threads: int = 1) -> Any:
     return table.combine_chunks().to_batches()[0] if table.num_rows else table.to_batches()
 
 
-def run_on_cluster(client: Any, spec_json: str, ranges: list[tuple[int, int]]) -> Iterator[tuple[int, int, dict[str, Any]]]:
+def run_on_cluster(
+    client: Any, spec_json: str, ranges: list[tuple[int, int]]
+) -> Iterator[tuple[int, int, dict[str, Any]]]:
     """Submit every range as a task; yield ``(start, end, columns)`` in run order."""
     from ftsmc.rows import batch_columns
 

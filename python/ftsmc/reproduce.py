@@ -152,13 +152,28 @@ def evaluate_claims(runs: Runs) -> list[Claim]:
         claims.append(Claim(key, source, statement, f"`{run}` run: {what} (`{metric}`) of FTSMC < PID", numbers))
 
     compare(
-        "tracking", "Fig. 2", "FTSMC tracks better than PID under the disturbance", "nominal", "rms_e1_post",
+        "tracking",
+        "Fig. 2",
+        "FTSMC tracks better than PID under the disturbance",
+        "nominal",
+        "rms_e1_post",
         f"RMS of e1 over {window('nominal')}",
     )
     compare("effort", "Fig. 3", "FTSMC uses less control effort", "nominal", "u_l2", "∫u² dt")
-    compare("noise", "Fig. 5", "FTSMC's output oscillates less under noise", "noisy", "u_total_variation", "total variation Σ|Δu|")
     compare(
-        "mass", "Fig. 6", "FTSMC is robust to the +1.5 kg", "noisy_mass", "rms_e1_post",
+        "noise",
+        "Fig. 5",
+        "FTSMC's output oscillates less under noise",
+        "noisy",
+        "u_total_variation",
+        "total variation Σ|Δu|",
+    )
+    compare(
+        "mass",
+        "Fig. 6",
+        "FTSMC is robust to the +1.5 kg",
+        "noisy_mass",
+        "rms_e1_post",
         f"RMS of e1 over {window('noisy_mass')}",
     )
     nominal = runs[("nominal", "ftsmc")]
@@ -179,7 +194,14 @@ def evaluate_claims(runs: Runs) -> list[Claim]:
             numbers,
         )
     )
-    compare("smooth", "Fig. 10", "FTSMC's output is smoother on the rig", "experiment", "u_total_variation", "total variation Σ|Δu|")
+    compare(
+        "smooth",
+        "Fig. 10",
+        "FTSMC's output is smoother on the rig",
+        "experiment",
+        "u_total_variation",
+        "total variation Σ|Δu|",
+    )
     return claims
 
 

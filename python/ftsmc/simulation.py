@@ -167,7 +167,9 @@ def _odd_leaf(rows: Any) -> tuple[bool, Any]:
 
 def _noise_type_error(got: str, hint: str = "") -> WrongTypeError:
     allowed = _NOISE_EXPECTED + hint
-    return WrongTypeError(f"parameter `noise` expects {allowed}, got {got}", parameter="noise", value=got, allowed=allowed)
+    return WrongTypeError(
+        f"parameter `noise` expects {allowed}, got {got}", parameter="noise", value=got, allowed=allowed
+    )
 
 
 def _check_noise(noise: Any) -> np.ndarray:
@@ -192,7 +194,9 @@ def _check_noise(noise: Any) -> np.ndarray:
         except OverflowError:
             raise parameter_error("noise", "an int beyond float64", "values within float64's range") from None
         except ValueError:  # rows of different lengths
-            raise parameter_error("noise", "a ragged list", "an array of shape (samples, 2): columns n1 (m), n2 (m/s)") from None
+            raise parameter_error(
+                "noise", "a ragged list", "an array of shape (samples, 2): columns n1 (m), n2 (m/s)"
+            ) from None
     else:
         raise _noise_type_error(f"{type(noise).__name__}")
     if arr.ndim != 2 or arr.shape[1] != 2:
@@ -350,5 +354,3 @@ def format_metric(value: float) -> str:
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     return f"{value:.4g}"
-
-

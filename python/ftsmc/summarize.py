@@ -37,7 +37,10 @@ def parse_threshold(text: str) -> tuple[str, str, float]:
 
 def _syntax(text: str, allowed: str) -> SpecSyntaxError:
     return SpecSyntaxError(
-        f"parameter `threshold`: cannot parse {text!r}: expected {allowed}", parameter="threshold", value=text, allowed=allowed
+        f"parameter `threshold`: cannot parse {text!r}: expected {allowed}",
+        parameter="threshold",
+        value=text,
+        allowed=allowed,
     )
 
 
@@ -51,7 +54,9 @@ def read_rows(path: str) -> Any:
 
     where = check_path(path, "results")
     if not where.exists() and not where.is_symlink() and not parts_dir(where).exists():
-        raise unreadable_file("results", path, f"no such file, and no folder of an unfinished sweep {parts_dir(where).name!r}")
+        raise unreadable_file(
+            "results", path, f"no such file, and no folder of an unfinished sweep {parts_dir(where).name!r}"
+        )
     return read(path, name="results")
 
 
@@ -68,7 +73,9 @@ def summary_text(df: Any, thresholds: list[tuple[str, str, float]]) -> str:
             lines.append(name.ljust(20) + "".join(f"{q:12.4g}" for q in qs))
         for name, op, value in thresholds:
             ok = _OPS[op](group[name].to_numpy(dtype=float), value) & (group["status"] == "completed").to_numpy()
-            lines.append(f"share with {name} {op} {value:g} (completed runs): {ok.mean():.4f} ({int(ok.sum())} of {len(group)})")
+            lines.append(
+                f"share with {name} {op} {value:g} (completed runs): {ok.mean():.4f} ({int(ok.sum())} of {len(group)})"
+            )
     return "\n".join(lines)
 
 
@@ -80,7 +87,9 @@ def _cells(values: np.ndarray, bins: int = 20) -> tuple[np.ndarray, np.ndarray]:
     return np.clip(np.searchsorted(edges, values, side="right") - 1, 0, bins - 1), 0.5 * (edges[1:] + edges[:-1])
 
 
-def failure_map(df: Any, x: str, y: str, metric: str, path: str, threshold: tuple[str, str, float] | None = None) -> None:
+def failure_map(
+    df: Any, x: str, y: str, metric: str, path: str, threshold: tuple[str, str, float] | None = None
+) -> None:
     """Draw ``metric`` (its median per cell, or the share meeting ``threshold``) over axes ``x``, ``y``, one panel per controller."""
     for name in (x, y):
         if name not in df.columns:
@@ -90,7 +99,9 @@ def failure_map(df: Any, x: str, y: str, metric: str, path: str, threshold: tupl
     import matplotlib.pyplot as plt  # the backend is the caller's (the CLI chooses Agg)
 
     controllers = list(dict.fromkeys(df["controller"]))
-    fig, axes = plt.subplots(1, len(controllers), figsize=(5.5 * len(controllers), 4.5), constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(controllers), figsize=(5.5 * len(controllers), 4.5), constrained_layout=True, squeeze=False
+    )
     for ax, controller in zip(axes[0], controllers):
         g = df[df["controller"] == controller]
         ix, xs = _cells(g[x].to_numpy(dtype=float))
@@ -107,9 +118,17 @@ def failure_map(df: Any, x: str, y: str, metric: str, path: str, threshold: tupl
                     v = vals[sel & ok]
                     grid[cy, cx] = np.median(v) if v.size else np.nan
                 else:
-                    grid[cy, cx] = np.mean(_OPS[threshold[1]](g[threshold[0]].to_numpy(dtype=float)[sel], threshold[2]) & ok[sel])
+                    grid[cy, cx] = np.mean(
+                        _OPS[threshold[1]](g[threshold[0]].to_numpy(dtype=float)[sel], threshold[2]) & ok[sel]
+                    )
         im = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap="viridis")
-        fig.colorbar(im, ax=ax, label=(f"median {metric}" if threshold is None else f"share {threshold[0]} {threshold[1]} {threshold[2]:g}"))
+        fig.colorbar(
+            im,
+            ax=ax,
+            label=(
+                f"median {metric}" if threshold is None else f"share {threshold[0]} {threshold[1]} {threshold[2]:g}"
+            ),
+        )
         ax.set_xlabel(x)
         ax.set_ylabel(y)
         ax.set_title(controller)

@@ -69,7 +69,9 @@ class SweepSpec:
         try:
             text = data.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise unreadable_file("spec", path, f"not UTF-8 text (byte {exc.start} is {data[exc.start]:#04x})") from None
+            raise unreadable_file(
+                "spec", path, f"not UTF-8 text (byte {exc.start} is {data[exc.start]:#04x})"
+            ) from None
         engine = _core.SweepEngine.from_toml(text)
         return cls(json.loads(engine.canonical_json))
 
@@ -79,7 +81,9 @@ class SweepSpec:
         try:
             text = json.dumps(dict(self.spec), allow_nan=False)
         except (TypeError, ValueError) as exc:
-            raise parameter_error("spec", type(self.spec).__name__, f"a dict of numbers, strings and lists ({exc})") from None
+            raise parameter_error(
+                "spec", type(self.spec).__name__, f"a dict of numbers, strings and lists ({exc})"
+            ) from None
         return _core.SweepEngine.from_json(text)
 
     def to_json(self) -> str:
@@ -224,7 +228,11 @@ def sweep(
             "give out='results.parquet' to write them as they finish",
         )
     names = column_names(engine)
-    store = Store.open(path, Key.current(spec.to_json(), n_runs), resume=resume, overwrite=overwrite) if path is not None else None
+    store = (
+        Store.open(path, Key.current(spec.to_json(), n_runs), resume=resume, overwrite=overwrite)
+        if path is not None
+        else None
+    )
     if path is not None and store is None:
         return path  # already this sweep's finished file
     try:
@@ -272,7 +280,9 @@ def _run(
             from ftsmc.distributed import run_on_cluster
 
             size = chunk_size or max(1, min(100_000, n_runs // max(1, 8 * len(client.nthreads() or [1]))))
-            for a, b, cols in run_on_cluster(client, spec.to_json(), [r for span in todo for r in _ranges(*span, size)]):
+            for a, b, cols in run_on_cluster(
+                client, spec.to_json(), [r for span in todo for r in _ranges(*span, size)]
+            ):
                 if not finish(a, b, cols):
                     return False
             return True

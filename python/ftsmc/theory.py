@@ -55,7 +55,9 @@ def t_sigma(sigma0: float, gamma: float, kappa: float, eta: float) -> float:
     eta : float
         The exponent, 0 < η < 1.
     """
-    return float(_core.t_sigma(_finite("sigma0", sigma0), _positive("gamma", gamma), _positive("kappa", kappa), _eta(eta)))
+    return float(
+        _core.t_sigma(_finite("sigma0", sigma0), _positive("gamma", gamma), _positive("kappa", kappa), _eta(eta))
+    )
 
 
 def t_s(s0: float, lam: float, mu: float, eta: float) -> float:
@@ -75,7 +77,9 @@ def sigma_band(h: float, chi: float, kappa: float, gamma: float, eta: float) -> 
     :func:`t_sigma` plus one step (the property tests check it). +inf when ``2hγ ≥ 1``.
     """
     return float(
-        _core.sigma_band(_positive("h", h), _nonnegative("chi", chi), _positive("kappa", kappa), _positive("gamma", gamma), _eta(eta))
+        _core.sigma_band(
+            _positive("h", h), _nonnegative("chi", chi), _positive("kappa", kappa), _positive("gamma", gamma), _eta(eta)
+        )
     )
 
 
@@ -134,7 +138,9 @@ def chi_requirement(result: "SimulationResult") -> ChiRequirement:
         If the run is not an FTSMC run or has fewer than two samples.
     """
     if result.controller != "ftsmc":
-        raise parameter_error("result", result.controller, "a run of the ftsmc controller (eq. 9 is the FTSMC's requirement)")
+        raise parameter_error(
+            "result", result.controller, "a run of the ftsmc controller (eq. 9 is the FTSMC's requirement)"
+        )
     if result.t.size < 2:
         raise parameter_error("result", f"{result.t.size} samples", "a run with at least 2 samples")
     p = result.params
