@@ -274,7 +274,7 @@ def main() -> None:
             fn()
             pairs[name].append(time.perf_counter() - t0)
     results = {name: (statistics.median(ts), min(ts), max(ts), None) for name, ts in pairs.items()}
-    ratios = sorted(b / a for a, b in zip(pairs["ftsmc"], pairs["numba"]))
+    ratios = sorted(b / a for a, b in zip(pairs["ftsmc"], pairs["numba"], strict=True))
     results["numpy"] = timed(lambda: numpy_run(m_c, is_ftsmc, scale, 1), 1)
     k = args.scipy_runs
     med, lo, hi, _ = timed(lambda: [scipy_run(m_c[i], bool(is_ftsmc[i])) for i in range(k)], 1)

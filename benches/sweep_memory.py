@@ -4,7 +4,12 @@ python3 benches/sweep_memory.py 1e6 40 /tmp/big.parquet     # 10^6 runs of 40 s
 python3 benches/sweep_memory.py 1e7 0.5 /tmp/big.parquet    # 10^7 short runs: memory flat in rows
 """
 
-import os, sys, threading, time, resource
+import os
+import resource
+import sys
+import threading
+import time
+
 import ftsmc
 
 n_runs, t_end, out = int(float(sys.argv[1])), float(sys.argv[2]), sys.argv[3]
@@ -45,7 +50,12 @@ ftsmc.sweep(spec, threads=2, out=out, progress=False, resume=False)
 wall = time.perf_counter() - t0
 done = True
 rs = [r for _, r in samples]
-q = lambda f: rs[min(len(rs) - 1, int(f * len(rs)))]
+
+
+def q(f):
+    return rs[min(len(rs) - 1, int(f * len(rs)))]
+
+
 print(
     f"{n_runs:,} runs (t_end {t_end} s) in {wall:.1f} s = {n_runs / wall:,.0f} runs/s; RSS MB at 10/50/90 % of the run {q(0.1):.0f}/{q(0.5):.0f}/{q(0.9):.0f}, peak {max(rs):.0f} (ru_maxrss {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}); file {os.path.getsize(out) / 2**20:.0f} MB"
 )

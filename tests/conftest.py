@@ -1,8 +1,11 @@
 """Shared fixtures: the exact-plant parameter set of the finite-time tests."""
 
-import matplotlib
+import os
 
-matplotlib.use("Agg")
+import matplotlib
+from hypothesis import settings
+
+matplotlib.use("Agg")  # the tests draw to files; the library never chooses a backend
 
 
 def exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0, t_end=8.0):
@@ -56,10 +59,6 @@ def interrupt_after(script, args, delay, timeout=60):
 
 # CI runs the property tests on a fixed set of examples (so a landing never hinges on
 # a lucky draw); a developer's run explores new ones each time.
-import os
-
-from hypothesis import settings
-
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")

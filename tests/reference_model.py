@@ -85,15 +85,15 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
         k = math.floor(t / p["noise_period"] + 1e-9)
         n = (0.0, 0.0) if noise is None else (float(noise[k, 0]), float(noise[k, 1]))
         k1, u, s, sigma = f(t, y, n)
-        for key, v in zip(out, (t, y[0], y[1], u, s, sigma)):
+        for key, v in zip(out, (t, y[0], y[1], u, s, sigma), strict=True):
             out[key].append(v)
         if i == n_steps:
             break
-        y2 = tuple(yi + h / 2 * ki for yi, ki in zip(y, k1))
+        y2 = tuple(yi + h / 2 * ki for yi, ki in zip(y, k1, strict=True))
         k2 = f(t + h / 2, y2, n)[0]
-        y3 = tuple(yi + 3 * h / 4 * ki for yi, ki in zip(y, k2))
+        y3 = tuple(yi + 3 * h / 4 * ki for yi, ki in zip(y, k2, strict=True))
         k3 = f(t + 3 * h / 4, y3, n)[0]
-        y = tuple(yi + h * (2 / 9 * a1 + 1 / 3 * a2 + 4 / 9 * a3) for yi, a1, a2, a3 in zip(y, k1, k2, k3))
+        y = tuple(yi + h * (2 / 9 * a1 + 1 / 3 * a2 + 4 / 9 * a3) for yi, a1, a2, a3 in zip(y, k1, k2, k3, strict=True))
     return {k: np.array(v) for k, v in out.items()}
 
 

@@ -18,7 +18,8 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import event, given, settings, strategies as st
+from hypothesis import event, given, settings
+from hypothesis import strategies as st
 
 import ftsmc
 

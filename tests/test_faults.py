@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import interrupt_after
 
 import ftsmc
-from conftest import interrupt_after
 from ftsmc import _limits
 
 #: 600 runs in chunks of 20, on one thread: about 30 chunk files, then the merge.

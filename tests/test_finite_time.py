@@ -11,10 +11,11 @@ sigma_band does not count, can outweigh it (hypothesis found such cases).
 """
 
 import numpy as np
-from hypothesis import assume, given, settings, strategies as st
+from conftest import exact_plant
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import ftsmc
-from conftest import exact_plant
 
 
 @settings(max_examples=int(__import__("os").environ.get("FTSMC_FT_EXAMPLES", "60")), deadline=None)

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+import reference_model
 
 import ftsmc
-import reference_model
 
 # Both implementations evaluate the same formulas; they differ in the order of a few
 # floating-point operations and in libm (musl's vs the platform's), i.e. by a few ulp

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import interrupt_after
 
 import ftsmc
-from conftest import interrupt_after
 from ftsmc import store as store_module
 
 SPEC = {
@@ -245,9 +245,10 @@ def test_cli_sweep_and_summarize(tmp_path):
         'run = "noisy"\nsamples = 8\nseed = 2\n[set]\nt_end = 3.0\n[[axes]]\nname = "mu_s"\nuniform = [0.1, 0.4]\n[[axes]]\nname = "d_amp"\nlinspace = [0, 6, 3]\n'
     )
     out = tmp_path / "r.parquet"
-    run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "ftsmc.cli", *a], capture_output=True, text=True, timeout=300
-    )  # noqa: E731
+
+    def run(*a):
+        return subprocess.run([sys.executable, "-m", "ftsmc.cli", *a], capture_output=True, text=True, timeout=300)
+
     p = run("sweep", str(cfg), "--out", str(out), "--threads", "2")
     assert p.returncode == 0, p.stderr
     assert len(pd.read_parquet(out)) == 8 * 3 * 2

@@ -10,6 +10,7 @@ user-facing API, the CLI (``ftsmc --help``) and the plots.
 True
 """
 
+from ftsmc._core import __version__
 from ftsmc._errors import (
     InvalidSpecError,
     OutOfRangeError,
@@ -33,7 +34,6 @@ from ftsmc.simulation import (
 )
 from ftsmc.sweeps import SweepSpec, read_sweep, rerun, sweep
 from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
-from ftsmc._core import __version__
 
 __all__ = [
     "CONTROLLERS",

@@ -18,7 +18,8 @@ core error is its variant's ``kind`` (see ``crates/ftsmc-core/src/error.rs``).
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 
 class ParameterError(ValueError):

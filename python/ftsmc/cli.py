@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from ftsmc import _core
 from ftsmc._errors import ParameterError, SpecSyntaxError, wrong_type

@@ -9,7 +9,8 @@ run order, so the rows are identical to a local run.
 from __future__ import annotations
 
 import functools
-from typing import Any, Iterator
+from collections.abc import Iterator
+from typing import Any
 
 
 @functools.lru_cache(maxsize=8)
@@ -36,7 +37,7 @@ def run_on_cluster(
 
     futures = [client.submit(run_chunk, spec_json, a, b, 1, pure=False) for a, b in ranges]
     try:
-        for (a, b), fut in zip(ranges, futures):
+        for (a, b), fut in zip(ranges, futures, strict=True):
             yield a, b, batch_columns(fut.result())
     finally:
         for fut in futures:

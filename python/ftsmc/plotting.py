@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Sequence
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # pragma: no cover
     from ftsmc.simulation import SimulationResult
@@ -17,7 +18,7 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_result(result: "SimulationResult", axes: Any = None) -> Any:
+def plot_result(result: SimulationResult, axes: Any = None) -> Any:
     """Position, velocity, control output and sliding variables of one run (2×2 panels)."""
     plt = _pyplot()
     if axes is None:
@@ -45,7 +46,7 @@ def plot_result(result: "SimulationResult", axes: Any = None) -> Any:
     return fig
 
 
-def paper_figure(results: Sequence["SimulationResult"], which: str, number: int, title: str) -> Any:
+def paper_figure(results: Sequence[SimulationResult], which: str, number: int, title: str) -> Any:
     """One of the paper's figures with every controller overlaid.
 
     ``which="states"`` draws (a) position with the reference and (b) velocity

@@ -12,9 +12,10 @@ import csv
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Callable
+from typing import Any
 
 from ftsmc import _core
 from ftsmc.simulation import (
@@ -223,7 +224,7 @@ def _figures(runs: Runs, out: str) -> list[tuple[int, str, str]]:
     made = []
     for run in PAPER_RUNS:
         pair = [runs[(run, c)] for c in CONTROLLERS]
-        for number, which in zip(PAPER_FIGURES[run], ("states", "control")):
+        for number, which in zip(PAPER_FIGURES[run], ("states", "control"), strict=True):
             name = f"fig{number:02d}_{run}_{which}.png"
             fig = paper_figure(pair, which, number, f"{run} run ({RUN_TITLES[run]})")
             fig.savefig(os.path.join(out, name), dpi=110)

@@ -43,7 +43,7 @@ def columns(engine: Any, raw: dict) -> dict[str, Any]:
     cols["controller"] = (
         np.asarray(engine.controllers, dtype=object)[raw["controller"]] if n else np.array([], dtype=object)
     )
-    for name, options in zip(engine.axis_names, engine.axis_options):
+    for name, options in zip(engine.axis_names, engine.axis_options, strict=True):
         cols[name] = np.asarray(options, dtype=object)[raw[name]] if options is not None else raw[name]
     cols["status"] = np.asarray(STATUS_NAMES, dtype=object)[raw["status"]] if n else np.array([], dtype=object)
     cols["t_diverged"] = raw["t_diverged"]
@@ -56,7 +56,7 @@ def columns(engine: Any, raw: dict) -> dict[str, Any]:
     return cols
 
 
-def to_arrow(cols: dict[str, Any]) -> "pyarrow.Table":
+def to_arrow(cols: dict[str, Any]) -> pyarrow.Table:
     """Columns (object arrays become strings) as a ``pyarrow.Table``."""
     import pyarrow as pa
 
@@ -79,7 +79,7 @@ def batch_columns(batch: Any) -> dict[str, Any]:
     if isinstance(batch, list):  # an empty chunk
         return {}
     cols = {}
-    for name, column in zip(batch.schema.names, batch.columns):
+    for name, column in zip(batch.schema.names, batch.columns, strict=True):
         values = column.to_numpy(zero_copy_only=False)
         cols[name] = values.astype(object) if column.type == "string" else values
     return cols

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -111,7 +112,7 @@ class SimulationResult:
         """The CSV columns ``t, x1, x2, u, x1d, e1, s, sigma`` as a dict of arrays."""
         return {name: getattr(self, name) for name in CSV_COLUMNS}
 
-    def to_pandas(self) -> "pandas.DataFrame":
+    def to_pandas(self) -> pandas.DataFrame:
         """The time series as a pandas DataFrame (pandas is imported here, not before)."""
         import pandas as pd
 

@@ -106,7 +106,7 @@ class Key:
     n_runs: int
 
     @classmethod
-    def current(cls, canonical_json: str, n_runs: int) -> "Key":
+    def current(cls, canonical_json: str, n_runs: int) -> Key:
         """The key of a sweep run by this ftsmc."""
         from ftsmc import _core
 
@@ -121,7 +121,7 @@ class Key:
         }
 
     @classmethod
-    def from_dict(cls, d: Any) -> "Key":
+    def from_dict(cls, d: Any) -> Key:
         if not isinstance(d, dict):
             raise ValueError("not a JSON object")
         spec, ev, ns, n = d.get("spec"), d.get("engine_version"), d.get("noise_stream"), d.get("n_runs")
@@ -138,7 +138,7 @@ class Key:
     def describe(self) -> str:
         return f"spec {_short(self.spec)} (engine {self.engine_version}, noise {self.noise_stream}, {self.n_runs} runs)"
 
-    def difference(self, other: "Key") -> str:
+    def difference(self, other: Key) -> str:
         """How ``other`` (this ftsmc's sweep) differs from this recorded key, in words."""
         if self.spec != other.spec:
             return f"another spec: {_short(self.spec)}"
@@ -279,7 +279,7 @@ class Part:
         }
 
     @classmethod
-    def from_dict(cls, d: Any) -> "Part":
+    def from_dict(cls, d: Any) -> Part:
         if not isinstance(d, dict):
             raise ValueError("a part is not a JSON object")
         m = _PART_RE.fullmatch(str(d.get("file")))
@@ -313,7 +313,7 @@ class Manifest:
         )
 
     @classmethod
-    def parse(cls, text: str) -> "Manifest":
+    def parse(cls, text: str) -> Manifest:
         d = json.loads(text)
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise ValueError(f"not an ftsmc manifest (format is not {FORMAT!r})")
@@ -415,9 +415,7 @@ def _hash(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def read_part(
-    parts: Path, part: Part, key: Key, columns: list[str] | None = None
-) -> tuple["pyarrow.Table | None", str]:
+def read_part(parts: Path, part: Part, key: Key, columns: list[str] | None = None) -> tuple[pyarrow.Table | None, str]:
     """The part's table, or (None, what is wrong with it)."""
     import numpy as np
     import pyarrow as pa
@@ -579,7 +577,7 @@ class Store:
     @classmethod
     def open(
         cls, out: Path, key: Key, *, resume: bool = True, overwrite: bool = False, name: str = "out"
-    ) -> "Store | None":
+    ) -> Store | None:
         """Take ``out`` for writing the sweep ``key``: None when ``out`` already is its finished result.
 
         Refuses (ParameterError naming ``name``) what is not ours; cleans our own leftovers;
@@ -673,7 +671,7 @@ class Store:
         )
 
     @classmethod
-    def _create(cls, out: Path, key: Key, overwrite: bool, name: str) -> "Store | None":
+    def _create(cls, out: Path, key: Key, overwrite: bool, name: str) -> Store | None:
         """Make ``<out>.parts`` with its lock held and its manifest written, all at once (a rename)."""
         _remove_dead_creations(out)
         tmp = out.with_name(f".{out.name}.parts.{_token()}{TMP_SUFFIX}")
@@ -777,7 +775,7 @@ class Store:
         """The run ranges no listed part holds."""
         return _gaps([(p.start, p.end) for p in self.manifest.parts], self.key.n_runs)
 
-    def write(self, start: int, end: int, table: "pyarrow.Table") -> None:
+    def write(self, start: int, end: int, table: pyarrow.Table) -> None:
         """Keep runs ``start .. end``: the part file (temporary name, fsync, rename), then the manifest."""
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -922,7 +920,7 @@ def _flush(writer: Any, fh: Any, pending: list[Any], rows: int, metadata: dict[b
 # Reading
 
 
-def _empty_frame(key: Key) -> "pandas.DataFrame":
+def _empty_frame(key: Key) -> pandas.DataFrame:
     """No rows, with the columns and types of the sweep's rows."""
     from ftsmc import _core
     from ftsmc.rows import columns, to_arrow
@@ -931,7 +929,7 @@ def _empty_frame(key: Key) -> "pandas.DataFrame":
     return to_arrow(columns(engine, engine.run_range(0, 0, 1))).to_pandas()
 
 
-def read(out: Any, *, unfinished: bool = False, name: str = "out") -> "pandas.DataFrame":
+def read(out: Any, *, unfinished: bool = False, name: str = "out") -> pandas.DataFrame:
     """The rows at ``out``: its finished file, or the verified chunks of its unfinished sweep (see :func:`ftsmc.read_sweep`)."""
     import pandas as pd
     import pyarrow as pa

@@ -102,7 +102,7 @@ def failure_map(
     fig, axes = plt.subplots(
         1, len(controllers), figsize=(5.5 * len(controllers), 4.5), constrained_layout=True, squeeze=False
     )
-    for ax, controller in zip(axes[0], controllers):
+    for ax, controller in zip(axes[0], controllers, strict=True):
         g = df[df["controller"] == controller]
         ix, xs = _cells(g[x].to_numpy(dtype=float))
         iy, ys = _cells(g[y].to_numpy(dtype=float))

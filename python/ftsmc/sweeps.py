@@ -15,9 +15,10 @@ import functools
 import json
 import os
 import time
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterator, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,7 +53,7 @@ class SweepSpec:
         self.engine  # noqa: B018 - validate now, with the engine's errors
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike[str]) -> "SweepSpec":
+    def from_toml(cls, path: str | os.PathLike[str]) -> SweepSpec:
         """Read a TOML sweep file (errors give the file's line and column)."""
         if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
             raise wrong_type("spec", path, "the path of a .toml file")
@@ -335,7 +336,7 @@ def _run(
     return table if output == "arrow" else table.to_pandas()
 
 
-def read_sweep(out: str | os.PathLike[str], *, unfinished: bool = False) -> "pandas.DataFrame":
+def read_sweep(out: str | os.PathLike[str], *, unfinished: bool = False) -> pandas.DataFrame:
     """The rows a sweep wrote to ``out``, finished or not.
 
     A finished sweep is the Parquet file ``out`` (any Parquet file is read). An

@@ -121,7 +121,7 @@ class ChiRequirement:
         return math.isnan(self.first_violation)
 
 
-def chi_requirement(result: "SimulationResult") -> ChiRequirement:
+def chi_requirement(result: SimulationResult) -> ChiRequirement:
     """Evaluate eq. 9 along a finished FTSMC run.
 
     The perturbation ``Δf + d`` is what the nominal model of eq. 2 misses: the
@@ -163,7 +163,7 @@ def chi_requirement(result: "SimulationResult") -> ChiRequirement:
     )
 
 
-def finite_time_bounds(result: "SimulationResult") -> dict[str, float]:
+def finite_time_bounds(result: SimulationResult) -> dict[str, float]:
     """Lemma 1's bounds for an FTSMC run: ``t_sigma`` from σ(0), and ``t_s`` from |s| at the start."""
     if result.controller != "ftsmc":
         raise parameter_error("result", result.controller, "a run of the ftsmc controller")
