@@ -2,7 +2,7 @@
 
     python benches/compare_peers.py [--runs 10000] [--threads 2] [--repeats 3]
 
-The workload: the `noisy_mass` run of MODEL.md (noise, 5 N disturbance and +1.5 kg
+The workload: the `noisy_mass` run of docs/model.md (noise, 5 N disturbance and +1.5 kg
 from 20 s, Karnopp friction, 40 s at h = 0.01 s, continuous mode) for half the runs
 under the FTSMC and half under the PID, with the cart mass m_c drawn uniformly from
 [0.6, 1.2] kg. Each implementation computes RMS e1 over the run; their results

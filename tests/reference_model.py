@@ -1,4 +1,4 @@
-"""An independent, plain-Python implementation of MODEL.md, written from the
+"""An independent, plain-Python implementation of docs/model.md, written from the
 spec rather than from the Rust code, to hold the engine against.
 
 It uses Python's ``math`` module (the platform's libm), not the engine's
@@ -21,7 +21,7 @@ def sig(x: float, p: float) -> float:
 
 
 def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np.ndarray]:
-    """Simulate MODEL.md's closed loop in continuous mode; ``p`` is the full parameter dict."""
+    """Simulate docs/model.md's closed loop in continuous mode; ``p`` is the full parameter dict."""
     assert p["mode"] == "continuous"
     h = p["h"]
     n_steps = math.ceil(p["t_end"] / h * (1 - 1e-12))

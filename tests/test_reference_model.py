@@ -1,4 +1,4 @@
-"""The engine against an independent implementation of MODEL.md, on all four runs."""
+"""The engine against an independent implementation of docs/model.md, on all four runs."""
 
 import numpy as np
 import pytest
