@@ -1,17 +1,39 @@
 """Shared fixtures: the exact-plant parameter set of the finite-time tests."""
 
-import matplotlib
+import os
 
-matplotlib.use("Agg")
+import matplotlib
+from hypothesis import settings
+
+matplotlib.use("Agg")  # the tests draw to files; the library never chooses a backend
 
 
 def exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x2_0, t_end=8.0):
     """The nominal run with the controller's model exact and every perturbation off."""
     return dict(
-        m_c=m_c, m_s=m_s, k=k, m_hat=m_c + m_s / 3, k_hat=k,
-        mu_s=0.0, mu_k=0.0, mu_hat=0.0, d_amp=0.0, dm=0.0, noise_amp=0.0,
-        c1=c1, c2=c2, lam=lam, mu=mu, eta=eta, kappa=kappa, gamma=gamma, chi=chi,
-        h=h, t_end=t_end, x1_0=x1_0, x2_0=x2_0,
+        m_c=m_c,
+        m_s=m_s,
+        k=k,
+        m_hat=m_c + m_s / 3,
+        k_hat=k,
+        mu_s=0.0,
+        mu_k=0.0,
+        mu_hat=0.0,
+        d_amp=0.0,
+        dm=0.0,
+        noise_amp=0.0,
+        c1=c1,
+        c2=c2,
+        lam=lam,
+        mu=mu,
+        eta=eta,
+        kappa=kappa,
+        gamma=gamma,
+        chi=chi,
+        h=h,
+        t_end=t_end,
+        x1_0=x1_0,
+        x2_0=x2_0,
     )
 
 
@@ -23,7 +45,9 @@ def interrupt_after(script, args, delay, timeout=60):
     import sys
     import time
 
-    with subprocess.Popen([sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True) as p:
+    with subprocess.Popen(
+        [sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+    ) as p:
         assert p.stdout.readline().strip() == "started"
         time.sleep(delay)
         sent = time.perf_counter()
@@ -35,10 +59,6 @@ def interrupt_after(script, args, delay, timeout=60):
 
 # CI runs the property tests on a fixed set of examples (so a landing never hinges on
 # a lucky draw); a developer's run explores new ones each time.
-import os
-
-from hypothesis import settings
-
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")

@@ -1,4 +1,4 @@
-"""An independent, plain-Python implementation of MODEL.md, written from the
+"""An independent, plain-Python implementation of docs/model.md, written from the
 spec rather than from the Rust code, to hold the engine against.
 
 It uses Python's ``math`` module (the platform's libm), not the engine's
@@ -21,7 +21,7 @@ def sig(x: float, p: float) -> float:
 
 
 def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np.ndarray]:
-    """Simulate MODEL.md's closed loop in continuous mode; ``p`` is the full parameter dict."""
+    """Simulate docs/model.md's closed loop in continuous mode; ``p`` is the full parameter dict."""
     assert p["mode"] == "continuous"
     h = p["h"]
     n_steps = math.ceil(p["t_end"] / h * (1 - 1e-12))
@@ -64,13 +64,17 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
         sigma = s_dot + p["lam"] * s + p["mu"] * sig(s, p["eta"])
         phi = p["lam"] + p["mu"] * p["eta"] * max(abs(s), p["s_min"]) ** (p["eta"] - 1)
         big_s = s_dot_model if p["phi_sdot"] == "model" else s_dot
-        u_dot = p["m_hat"] / (p["k_hat"] * p["c2"]) * (
-            p["c1"] * e2_hat
-            + p["c2"] * (f_dot - x2d_ddot)
-            + p["kappa"] * sig(sigma, p["eta"])
-            + p["gamma"] * sigma
-            + p["chi"] * sgn(sigma)
-            + big_s * phi
+        u_dot = (
+            p["m_hat"]
+            / (p["k_hat"] * p["c2"])
+            * (
+                p["c1"] * e2_hat
+                + p["c2"] * (f_dot - x2d_ddot)
+                + p["kappa"] * sig(sigma, p["eta"])
+                + p["gamma"] * sigma
+                + p["chi"] * sgn(sigma)
+                + big_s * phi
+            )
         )
         return (x2, acc, u_dot), u, s, sigma
 
@@ -81,15 +85,15 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
         k = math.floor(t / p["noise_period"] + 1e-9)
         n = (0.0, 0.0) if noise is None else (float(noise[k, 0]), float(noise[k, 1]))
         k1, u, s, sigma = f(t, y, n)
-        for key, v in zip(out, (t, y[0], y[1], u, s, sigma)):
+        for key, v in zip(out, (t, y[0], y[1], u, s, sigma), strict=True):
             out[key].append(v)
         if i == n_steps:
             break
-        y2 = tuple(yi + h / 2 * ki for yi, ki in zip(y, k1))
+        y2 = tuple(yi + h / 2 * ki for yi, ki in zip(y, k1, strict=True))
         k2 = f(t + h / 2, y2, n)[0]
-        y3 = tuple(yi + 3 * h / 4 * ki for yi, ki in zip(y, k2))
+        y3 = tuple(yi + 3 * h / 4 * ki for yi, ki in zip(y, k2, strict=True))
         k3 = f(t + 3 * h / 4, y3, n)[0]
-        y = tuple(yi + h * (2 / 9 * a1 + 1 / 3 * a2 + 4 / 9 * a3) for yi, a1, a2, a3 in zip(y, k1, k2, k3))
+        y = tuple(yi + h * (2 / 9 * a1 + 1 / 3 * a2 + 4 / 9 * a3) for yi, a1, a2, a3 in zip(y, k1, k2, k3, strict=True))
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -101,7 +105,12 @@ def rhs_function(p: dict, controller: str):
     def f(t, y):
         x1, x2, z = y
         A, w = p["r_amp"], p["r_omega"]
-        x1d, x2d, x2d_dot, x2d_ddot = A * math.sin(w * t), A * w * math.cos(w * t), -A * w**2 * math.sin(w * t), -A * w**3 * math.cos(w * t)
+        x1d, x2d, x2d_dot, x2d_ddot = (
+            A * math.sin(w * t),
+            A * w * math.cos(w * t),
+            -A * w**2 * math.sin(w * t),
+            -A * w**3 * math.cos(w * t),
+        )
         e1, e2 = x1 - x1d, x2 - x2d
         m = m0 + (p["dm"] if t >= p["t_m"] else 0.0)
         fd = p["d_amp"] * math.sin(p["d_omega"] * t) if t >= p["d_on"] else 0.0
@@ -122,8 +131,17 @@ def rhs_function(p: dict, controller: str):
         sd = p["c1"] * e2 + p["c2"] * (acc - x2d_dot)
         sigma = sd + p["lam"] * s + p["mu"] * sig(s, p["eta"])
         phi = p["lam"] + p["mu"] * p["eta"] * max(abs(s), p["s_min"]) ** (p["eta"] - 1)
-        u_dot = p["m_hat"] / (p["k_hat"] * p["c2"]) * (
-            p["c1"] * e2_hat + p["c2"] * (-a * x2 - x2d_ddot) + p["kappa"] * sig(sigma, p["eta"]) + p["gamma"] * sigma + p["chi"] * sgn(sigma) + sdm * phi
+        u_dot = (
+            p["m_hat"]
+            / (p["k_hat"] * p["c2"])
+            * (
+                p["c1"] * e2_hat
+                + p["c2"] * (-a * x2 - x2d_ddot)
+                + p["kappa"] * sig(sigma, p["eta"])
+                + p["gamma"] * sigma
+                + p["chi"] * sgn(sigma)
+                + sdm * phi
+            )
         )
         return (x2, acc, u_dot), u
 

@@ -1,10 +1,10 @@
-"""The engine against an independent implementation of MODEL.md, on all four runs."""
+"""The engine against an independent implementation of docs/model.md, on all four runs."""
 
 import numpy as np
 import pytest
+import reference_model
 
 import ftsmc
-import reference_model
 
 # Both implementations evaluate the same formulas; they differ in the order of a few
 # floating-point operations and in libm (musl's vs the platform's), i.e. by a few ulp
@@ -23,6 +23,9 @@ def test_engine_matches_independent_implementation(run, controller):
     for name in ("t", "x1", "x2", "u", "s", "sigma"):
         ours, theirs = getattr(result, name), ref[name]
         assert ours.shape == theirs.shape
+        # NaN only where a law has no such variable (the PID's s and σ): equal_nan may not hide a NaN elsewhere.
+        no_variable = controller == "pid" and name in ("s", "sigma")
+        assert (np.isnan(ours).all() and np.isnan(theirs).all()) if no_variable else np.isfinite(ours).all(), name
         scale = np.nanmax(np.abs(theirs)) if np.isfinite(theirs).any() else 1.0
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=RTOL * scale, equal_nan=True, err_msg=name)
 

@@ -1,9 +1,33 @@
-"""Type stubs of the Rust binding (hand-written; see src/lib.rs)."""
+"""Type stubs of the Rust binding (hand-written from src/*.rs; checked by tests/test_stubs.py with mypy.stubtest)."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "simulate",
+    "t_sigma",
+    "t_s",
+    "sigma_band",
+    "s_band",
+    "resolve_params",
+    "noise_samples",
+    "vocabulary",
+    "range_names",
+    "metric_names",
+    "metrics",
+    "laws",
+    "paper_runs",
+    "step_rate",
+    "closest_names",
+    "SweepEngine",
+    "__version__",
+    "ENGINE_VERSION",
+    "NOISE_STREAM",
+    "RK3_STABILITY_LIMIT",
+    "STATUS_NAMES",
+]
 
 __version__: str
 ENGINE_VERSION: str
@@ -27,20 +51,23 @@ def metrics() -> list[dict[str, str]]: ...
 def laws() -> list[dict[str, Any]]: ...
 def paper_runs() -> list[tuple[str, tuple[int, int]]]: ...
 def range_names() -> list[tuple[str, str]]: ...
-def step_rate(run: str, controller: str, overrides: dict[str, float | str] | None = None) -> tuple[float, str] | None: ...
+def step_rate(
+    run: str, controller: str, overrides: dict[str, float | str] | None = None
+) -> tuple[float, str] | None: ...
 def closest_names(name: str, known: list[str]) -> list[str]: ...
 def t_sigma(sigma0: float, gamma: float, kappa: float, eta: float) -> float: ...
 def t_s(s0: float, lam: float, mu: float, eta: float) -> float: ...
 def sigma_band(h: float, chi: float, kappa: float, gamma: float, eta: float) -> float: ...
 def s_band(sigma_band: float, mu: float, eta: float) -> float: ...
 
+@final
 class SweepEngine:
     """A checked sweep (see ftsmc.sweeps)."""
 
     @staticmethod
-    def from_json(text: str) -> "SweepEngine": ...
+    def from_json(text: str) -> SweepEngine: ...
     @staticmethod
-    def from_toml(text: str) -> "SweepEngine": ...
+    def from_toml(text: str) -> SweepEngine: ...
     @property
     def canonical_json(self) -> str: ...
     @property

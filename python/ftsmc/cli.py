@@ -4,22 +4,55 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
-from ftsmc._errors import ParameterError, parameter_error
+from ftsmc import _core
+from ftsmc._errors import ParameterError, SpecSyntaxError, wrong_type
 from ftsmc.simulation import CONTROLLERS, PAPER_RUNS, parameters, simulate
 
 
 def _parameter_help() -> str:
-    lines = ["parameters (--set name=value), by group:"]
-    group = None
+    """The epilog of ``simulate``: every parameter, under its group, each group once."""
+    groups: dict[str, list[dict[str, Any]]] = {}
     for p in parameters():
-        if p["group"] != group:
-            group = p["group"]
-            lines.append(f"  {group}:")
-        default = p["default"] if isinstance(p["default"], str) else f"{p['default']:g}"
-        lines.append(f"    {p['name']:<15} [{p['unit']}] {p['doc']} (default {default}; {p['allowed']})")
-    lines.append("The run's own values (noise off for nominal, dm = 1.5 for the mass runs, d_amp = 0 for experiment) replace the defaults first.")
+        groups.setdefault(p["group"], []).append(p)
+    lines = ["parameters (--set name=value), by group:"]
+    for group, members in groups.items():
+        lines.append(f"  {group}:")
+        for p in members:
+            default = p["default"] if isinstance(p["default"], str) else f"{p['default']:g}"
+            lines.append(f"    {p['name']:<15} [{p['unit']}] {p['doc']} (default {default}; {p['allowed']})")
+    lines.append(
+        "The run's own values (noise off for nominal, dm = 1.5 for the mass runs, d_amp = 0 for experiment) "
+        "replace the defaults first."
+    )
+    return "\n".join(lines)
+
+
+def _sweep_help() -> str:
+    """The epilog of ``sweep``: where the parameters go (CONFIG, not the command line)."""
+    return (
+        "The sweep's parameters are set in CONFIG, not on the command line: its [set] table overrides any\n"
+        "parameter by name and each [[axes]] table varies one (see the README, 'Sweeps', and\n"
+        "examples/robustness.toml). `ftsmc simulate --help` lists every parameter with its unit, default and range."
+    )
+
+
+def _reproduce_help() -> str:
+    """The epilog of ``reproduce``: it takes no parameter overrides."""
+    return (
+        "reproduce runs the paper's values (docs/model.md) and the sensitivity variants its report lists;\n"
+        "it takes no parameter overrides. To run one configuration of your own, use `ftsmc simulate --set`;\n"
+        "for many, `ftsmc sweep`."
+    )
+
+
+def _summarize_help() -> str:
+    """The epilog of ``summarize``: the metrics a threshold or a map may name, with their units."""
+    lines = ["metrics (for --threshold and --map):"]
+    for m in _core.metrics():
+        lines.append(f"  {m['name']:<20} [{m['unit']}] {m['doc']}")
     return "\n".join(lines)
 
 
@@ -29,7 +62,13 @@ def _parse_set(items: Sequence[str]) -> dict[str, Any]:
         name, sep, text = item.partition("=")
         name = name.strip()
         if not sep or not name:
-            raise parameter_error("--set", item, "name=value, e.g. --set chi=5")
+            allowed = "name=value, e.g. --set chi=5"
+            raise SpecSyntaxError(
+                f"parameter `--set`: cannot parse {item!r}: expected {allowed}",
+                parameter="--set",
+                value=item,
+                allowed=allowed,
+            )
         try:
             out[name] = float(text)
         except ValueError:
@@ -41,7 +80,7 @@ def _seed(text: str) -> int:
     try:
         return int(text)
     except ValueError:
-        raise parameter_error("seed", text, "an integer 0 <= seed < 2**64") from None
+        raise wrong_type("seed", text, "an integer 0 <= seed < 2**64") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -59,9 +98,17 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_parameter_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sim.add_argument("--run", default="nominal", help=f"paper run to start from: {', '.join(PAPER_RUNS)} (default nominal)")
+    sim.add_argument(
+        "--run", default="nominal", help=f"paper run to start from: {', '.join(PAPER_RUNS)} (default nominal)"
+    )
     sim.add_argument("--controller", default="ftsmc", help=f"controller: {', '.join(CONTROLLERS)} (default ftsmc)")
-    sim.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override one parameter (repeatable); see below")
+    sim.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one parameter (repeatable); see below",
+    )
     sim.add_argument("--seed", type=str, default="0", help="seed of the measurement-noise stream (default 0)")
     sim.add_argument("--out", required=True, help="CSV file to write")
 
@@ -73,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
             "of figs. 2-7 and 9-10 as PNG, metrics.csv, and report.md testing each claim of the paper, with a sensitivity "
             "study over h, the readings of eqs. 7-8 (accel, phi_sdot), eta, s_min, chi, sampled mode and the friction law."
         ),
-        epilog=_parameter_help(),
+        epilog=_reproduce_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     rep.add_argument("--out", required=True, help="directory to write into (created if missing)")
@@ -83,13 +130,17 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="run a parameter sweep from a TOML file into Parquet",
         description="Run every run of the sweep in CONFIG (TOML; see the README, 'Sweeps') and write one row per run to Parquet. An interrupted sweep resumes when run again with the same CONFIG and --out.",
-        epilog=_parameter_help(),
+        epilog=_sweep_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sw.add_argument("config", help="the sweep's TOML file")
     sw.add_argument("--out", required=True, help="Parquet file to write")
-    sw.add_argument("--threads", type=int, default=None, help="worker threads (default: every core); results do not depend on it")
-    sw.add_argument("--scheduler", default=None, help="address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786")
+    sw.add_argument(
+        "--threads", type=int, default=None, help="worker threads (default: every core); results do not depend on it"
+    )
+    sw.add_argument(
+        "--scheduler", default=None, help="address of a dask.distributed scheduler, e.g. tcp://10.0.0.5:8786"
+    )
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     sw.add_argument("--fresh", action="store_true", help="discard an unfinished sweep at --out instead of resuming it")
     sw.add_argument(
@@ -103,10 +154,23 @@ def build_parser() -> argparse.ArgumentParser:
         "summarize",
         help="quantiles of a sweep's metrics per controller; threshold shares; failure maps",
         description="Print each metric's quantiles (5, 25, 50, 75, 95 %) per controller, and the share of completed runs meeting each --threshold.",
+        epilog=_summarize_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     sm.add_argument("results", help="Parquet file written by `ftsmc sweep`")
-    sm.add_argument("--threshold", action="append", default=[], metavar="METRIC<=VALUE", help="e.g. max_abs_e1_post<=0.001 (repeatable; <, <=, >, >=)")
-    sm.add_argument("--map", nargs=3, metavar=("X", "Y", "METRIC"), help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG")
+    sm.add_argument(
+        "--threshold",
+        action="append",
+        default=[],
+        metavar="METRIC<=VALUE",
+        help="e.g. max_abs_e1_post<=0.001 (repeatable; <, <=, >, >=)",
+    )
+    sm.add_argument(
+        "--map",
+        nargs=3,
+        metavar=("X", "Y", "METRIC"),
+        help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG",
+    )
     sm.add_argument("--png", default="map.png", help="file for --map (default map.png)")
     return parser
 
@@ -114,6 +178,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ftsmc``; returns the exit status (2 for bad input)."""
     args = build_parser().parse_args(argv)
+    if args.command in ("reproduce", "summarize"):
+        _choose_backend()
     try:
         if args.command == "simulate":
             result = simulate(args.run, args.controller, seed=_seed(args.seed), **_parse_set(args.set))
@@ -145,6 +211,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+def _choose_backend() -> None:
+    """The CLI only writes figures to files: Agg, chosen before pyplot is imported.
+
+    Only the CLI chooses a backend; the library's plotting functions use the caller's.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+
+
 def _sweep(args: argparse.Namespace) -> int:
     import time
 
@@ -158,7 +234,15 @@ def _sweep(args: argparse.Namespace) -> int:
         client = Client(args.scheduler)
     started = time.perf_counter()
     try:
-        sweep(spec, threads=args.threads, out=args.out, client=client, progress=False if args.no_progress else None, resume=not args.fresh, overwrite=args.overwrite)
+        sweep(
+            spec,
+            threads=args.threads,
+            out=args.out,
+            client=client,
+            progress=False if args.no_progress else None,
+            resume=not args.fresh,
+            overwrite=args.overwrite,
+        )
     except KeyboardInterrupt:
         print("ftsmc: interrupted; run the same command again to resume", file=sys.stderr)
         return 130

@@ -9,7 +9,8 @@ run order, so the rows are identical to a local run.
 from __future__ import annotations
 
 import functools
-from typing import Any, Iterator
+from collections.abc import Iterator
+from typing import Any
 
 
 @functools.lru_cache(maxsize=8)
@@ -28,13 +29,15 @@ def run_chunk(spec_json: str, start: int, end: int, threads: int = 1) -> Any:
     return table.combine_chunks().to_batches()[0] if table.num_rows else table.to_batches()
 
 
-def run_on_cluster(client: Any, spec_json: str, ranges: list[tuple[int, int]]) -> Iterator[tuple[int, int, dict[str, Any]]]:
+def run_on_cluster(
+    client: Any, spec_json: str, ranges: list[tuple[int, int]]
+) -> Iterator[tuple[int, int, dict[str, Any]]]:
     """Submit every range as a task; yield ``(start, end, columns)`` in run order."""
     from ftsmc.rows import batch_columns
 
     futures = [client.submit(run_chunk, spec_json, a, b, 1, pure=False) for a, b in ranges]
     try:
-        for (a, b), fut in zip(ranges, futures):
+        for (a, b), fut in zip(ranges, futures, strict=True):
             yield a, b, batch_columns(fut.result())
     finally:
         for fut in futures:

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ftsmc._errors import parameter_error
+from ftsmc._errors import SpecSyntaxError, parameter_error, unknown_name, unreadable_file, wrong_type
 from ftsmc.simulation import metric_names
 
 QUANTILES = (0.05, 0.25, 0.5, 0.75, 0.95)
@@ -18,16 +18,30 @@ _OPS = {"<=": operator.le, "<": operator.lt, ">=": operator.ge, ">": operator.gt
 
 def parse_threshold(text: str) -> tuple[str, str, float]:
     """``"max_abs_e1_post<=0.001"`` → ``("max_abs_e1_post", "<=", 0.001)``."""
+    if not isinstance(text, str):
+        raise wrong_type("threshold", text, "a str METRIC<=VALUE")
     m = re.fullmatch(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s*(<=|>=|<|>)\s*([^\s]+)\s*", text)
     if not m:
-        raise parameter_error("threshold", text, "METRIC<=VALUE (or <, >=, >), e.g. max_abs_e1_post<=0.001")
+        raise _syntax(text, "METRIC<=VALUE (or <, >=, >), e.g. max_abs_e1_post<=0.001")
     name, op, value = m.groups()
     if name not in metric_names():
-        raise parameter_error("threshold", name, "a metric: " + ", ".join(metric_names()))
+        raise unknown_name("threshold", name, metric_names(), "metric")
     try:
-        return name, op, float(value)
+        number = float(value)
     except ValueError:
-        raise parameter_error("threshold", value, "a number after the comparison") from None
+        raise _syntax(text, f"a number after {op!r}, e.g. {name}{op}0.001") from None
+    if math.isnan(number):
+        raise parameter_error("threshold", text, "a threshold that is not NaN (no value meets a NaN threshold)")
+    return name, op, number
+
+
+def _syntax(text: str, allowed: str) -> SpecSyntaxError:
+    return SpecSyntaxError(
+        f"parameter `threshold`: cannot parse {text!r}: expected {allowed}",
+        parameter="threshold",
+        value=text,
+        allowed=allowed,
+    )
 
 
 def read_rows(path: str) -> Any:
@@ -36,8 +50,13 @@ def read_rows(path: str) -> Any:
     It reads as :func:`ftsmc.read_sweep` does (and warns as it does of another
     sweep's unfinished chunks beside a finished file); errors name ``results``.
     """
-    from ftsmc.store import read
+    from ftsmc.store import check_path, parts_dir, read
 
+    where = check_path(path, "results")
+    if not where.exists() and not where.is_symlink() and not parts_dir(where).exists():
+        raise unreadable_file(
+            "results", path, f"no such file, and no folder of an unfinished sweep {parts_dir(where).name!r}"
+        )
     return read(path, name="results")
 
 
@@ -54,7 +73,9 @@ def summary_text(df: Any, thresholds: list[tuple[str, str, float]]) -> str:
             lines.append(name.ljust(20) + "".join(f"{q:12.4g}" for q in qs))
         for name, op, value in thresholds:
             ok = _OPS[op](group[name].to_numpy(dtype=float), value) & (group["status"] == "completed").to_numpy()
-            lines.append(f"share with {name} {op} {value:g} (completed runs): {ok.mean():.4f} ({int(ok.sum())} of {len(group)})")
+            lines.append(
+                f"share with {name} {op} {value:g} (completed runs): {ok.mean():.4f} ({int(ok.sum())} of {len(group)})"
+            )
     return "\n".join(lines)
 
 
@@ -66,21 +87,22 @@ def _cells(values: np.ndarray, bins: int = 20) -> tuple[np.ndarray, np.ndarray]:
     return np.clip(np.searchsorted(edges, values, side="right") - 1, 0, bins - 1), 0.5 * (edges[1:] + edges[:-1])
 
 
-def failure_map(df: Any, x: str, y: str, metric: str, path: str, threshold: tuple[str, str, float] | None = None) -> None:
+def failure_map(
+    df: Any, x: str, y: str, metric: str, path: str, threshold: tuple[str, str, float] | None = None
+) -> None:
     """Draw ``metric`` (its median per cell, or the share meeting ``threshold``) over axes ``x``, ``y``, one panel per controller."""
     for name in (x, y):
         if name not in df.columns:
-            raise parameter_error("map", name, "a column of the results: " + ", ".join(df.columns))
+            raise unknown_name("map", name, list(df.columns), "column")
     if metric not in metric_names():
-        raise parameter_error("map", metric, "a metric: " + ", ".join(metric_names()))
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+        raise unknown_name("map", metric, metric_names(), "metric")
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI chooses Agg)
 
     controllers = list(dict.fromkeys(df["controller"]))
-    fig, axes = plt.subplots(1, len(controllers), figsize=(5.5 * len(controllers), 4.5), constrained_layout=True, squeeze=False)
-    for ax, controller in zip(axes[0], controllers):
+    fig, axes = plt.subplots(
+        1, len(controllers), figsize=(5.5 * len(controllers), 4.5), constrained_layout=True, squeeze=False
+    )
+    for ax, controller in zip(axes[0], controllers, strict=True):
         g = df[df["controller"] == controller]
         ix, xs = _cells(g[x].to_numpy(dtype=float))
         iy, ys = _cells(g[y].to_numpy(dtype=float))
@@ -96,9 +118,17 @@ def failure_map(df: Any, x: str, y: str, metric: str, path: str, threshold: tupl
                     v = vals[sel & ok]
                     grid[cy, cx] = np.median(v) if v.size else np.nan
                 else:
-                    grid[cy, cx] = np.mean(_OPS[threshold[1]](g[threshold[0]].to_numpy(dtype=float)[sel], threshold[2]) & ok[sel])
+                    grid[cy, cx] = np.mean(
+                        _OPS[threshold[1]](g[threshold[0]].to_numpy(dtype=float)[sel], threshold[2]) & ok[sel]
+                    )
         im = ax.pcolormesh(xs, ys, grid, shading="nearest", cmap="viridis")
-        fig.colorbar(im, ax=ax, label=(f"median {metric}" if threshold is None else f"share {threshold[0]} {threshold[1]} {threshold[2]:g}"))
+        fig.colorbar(
+            im,
+            ax=ax,
+            label=(
+                f"median {metric}" if threshold is None else f"share {threshold[0]} {threshold[1]} {threshold[2]:g}"
+            ),
+        )
         ax.set_xlabel(x)
         ax.set_ylabel(y)
         ax.set_title(controller)

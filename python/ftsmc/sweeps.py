@@ -15,9 +15,10 @@ import functools
 import json
 import os
 import time
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterator, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -52,7 +53,7 @@ class SweepSpec:
         self.engine  # noqa: B018 - validate now, with the engine's errors
 
     @classmethod
-    def from_toml(cls, path: str | os.PathLike[str]) -> "SweepSpec":
+    def from_toml(cls, path: str | os.PathLike[str]) -> SweepSpec:
         """Read a TOML sweep file (errors give the file's line and column)."""
         if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
             raise wrong_type("spec", path, "the path of a .toml file")
@@ -69,7 +70,9 @@ class SweepSpec:
         try:
             text = data.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise unreadable_file("spec", path, f"not UTF-8 text (byte {exc.start} is {data[exc.start]:#04x})") from None
+            raise unreadable_file(
+                "spec", path, f"not UTF-8 text (byte {exc.start} is {data[exc.start]:#04x})"
+            ) from None
         engine = _core.SweepEngine.from_toml(text)
         return cls(json.loads(engine.canonical_json))
 
@@ -79,7 +82,9 @@ class SweepSpec:
         try:
             text = json.dumps(dict(self.spec), allow_nan=False)
         except (TypeError, ValueError) as exc:
-            raise parameter_error("spec", type(self.spec).__name__, f"a dict of numbers, strings and lists ({exc})") from None
+            raise parameter_error(
+                "spec", type(self.spec).__name__, f"a dict of numbers, strings and lists ({exc})"
+            ) from None
         return _core.SweepEngine.from_json(text)
 
     def to_json(self) -> str:
@@ -224,7 +229,11 @@ def sweep(
             "give out='results.parquet' to write them as they finish",
         )
     names = column_names(engine)
-    store = Store.open(path, Key.current(spec.to_json(), n_runs), resume=resume, overwrite=overwrite) if path is not None else None
+    store = (
+        Store.open(path, Key.current(spec.to_json(), n_runs), resume=resume, overwrite=overwrite)
+        if path is not None
+        else None
+    )
     if path is not None and store is None:
         return path  # already this sweep's finished file
     try:
@@ -272,7 +281,9 @@ def _run(
             from ftsmc.distributed import run_on_cluster
 
             size = chunk_size or max(1, min(100_000, n_runs // max(1, 8 * len(client.nthreads() or [1]))))
-            for a, b, cols in run_on_cluster(client, spec.to_json(), [r for span in todo for r in _ranges(*span, size)]):
+            for a, b, cols in run_on_cluster(
+                client, spec.to_json(), [r for span in todo for r in _ranges(*span, size)]
+            ):
                 if not finish(a, b, cols):
                     return False
             return True
@@ -325,7 +336,7 @@ def _run(
     return table if output == "arrow" else table.to_pandas()
 
 
-def read_sweep(out: str | os.PathLike[str], *, unfinished: bool = False) -> "pandas.DataFrame":
+def read_sweep(out: str | os.PathLike[str], *, unfinished: bool = False) -> pandas.DataFrame:
     """The rows a sweep wrote to ``out``, finished or not.
 
     A finished sweep is the Parquet file ``out`` (any Parquet file is read). An
