@@ -20,6 +20,11 @@ def sig(x: float, p: float) -> float:
     return sgn(x) * abs(x) ** p
 
 
+def switch(x: float, phi: float) -> float:
+    """sat(x/φ) for a boundary layer φ > 0, sgn(x) without one."""
+    return max(-1.0, min(1.0, x / phi)) if phi > 0 else sgn(x)
+
+
 def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np.ndarray]:
     """Simulate docs/model.md's closed loop in continuous mode; ``p`` is the full parameter dict."""
     assert p["mode"] == "continuous"
@@ -53,9 +58,23 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
             u = p["kp"] * e1 + p["kd"] * e2 + p["ki"] * z
             acc = plant_accel(t, x1, x2, u)
             return (x2, acc, e1), u, math.nan, math.nan
+        f_hat = -a * x1m - p["mu_hat"] * p["g"] * sgn(x2m)
+        if controller == "smc":  # u = [f̂ − ẋ2d + λ·e2 + K·sat(s/φ)]/a, s = e2 + λ·e1
+            s = e2 + p["smc_lam"] * e1
+            u = (f_hat - x2d_dot + p["smc_lam"] * e2 + p["smc_k"] * switch(s, p["smc_phi"])) / a
+            return (x2, plant_accel(t, x1, x2, u), 0.0), u, s, math.nan
+        if controller == "ntsmc":  # u = [f̂ − ẋ2d + (β/ρ)·sig(e2, 2−ρ) + K·sat(s/φ)]/a, s = e1 + sig(e2, ρ)/β
+            beta, rho = p["ntsmc_beta"], p["ntsmc_rho"]
+            s = e1 + sig(e2, rho) / beta
+            u = (f_hat - x2d_dot + beta / rho * sig(e2, 2 - rho) + p["ntsmc_k"] * switch(s, p["ntsmc_phi"])) / a
+            return (x2, plant_accel(t, x1, x2, u), 0.0), u, s, math.nan
+        if controller == "sta":  # u = [f̂ − ẋ2d + λ·e2 + k1·sig(s, ½) + w]/a, ẇ = k2·sgn(s)
+            s = e2 + p["sta_lam"] * e1
+            u = (f_hat - x2d_dot + p["sta_lam"] * e2 + p["sta_k1"] * sig(s, 0.5) + z) / a
+            return (x2, plant_accel(t, x1, x2, u), p["sta_k2"] * sgn(s)), u, s, math.nan
+        assert controller == "ftsmc", controller
         u = z
         acc = plant_accel(t, x1, x2, u)
-        f_hat = -a * x1m - p["mu_hat"] * p["g"] * sgn(x2m)
         e2_hat = f_hat - x2d_dot - a * u
         f_dot = -a * x2m
         s = p["c1"] * e1 + p["c2"] * e2
@@ -72,7 +91,7 @@ def simulate(p: dict, controller: str, noise: np.ndarray | None) -> dict[str, np
                 + p["c2"] * (f_dot - x2d_ddot)
                 + p["kappa"] * sig(sigma, p["eta"])
                 + p["gamma"] * sigma
-                + p["chi"] * sgn(sigma)
+                + p["chi"] * switch(sigma, p["chi_phi"])
                 + big_s * phi
             )
         )
@@ -139,7 +158,7 @@ def rhs_function(p: dict, controller: str):
                 + p["c2"] * (-a * x2 - x2d_ddot)
                 + p["kappa"] * sig(sigma, p["eta"])
                 + p["gamma"] * sigma
-                + p["chi"] * sgn(sigma)
+                + p["chi"] * switch(sigma, p["chi_phi"])
                 + sdm * phi
             )
         )

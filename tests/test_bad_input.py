@@ -75,7 +75,10 @@ NUMPY_SCALARS = st.one_of(
     st.integers(-(2**63), 2**63 - 1).map(np.int64),
 )
 ANY_VALUE = st.one_of(NUMBERS, WRONG_TYPES, NUMPY_SCALARS)
-UNKNOWN_NAMES = st.text(min_size=1, max_size=12).filter(lambda s: s not in SPECS)
+# Not a parameter, nor one of simulate()'s own arguments (those bind as arguments, not parameters).
+UNKNOWN_NAMES = st.text(min_size=1, max_size=12).filter(
+    lambda s: s not in SPECS and s not in {"run", "controller", "seed", "noise"}
+)
 
 
 def documented(err: ftsmc.ParameterError, names: set[str]) -> None:
@@ -198,6 +201,10 @@ def names_in(spec) -> set[str]:
         names |= {str(k) for k in spec}  # an unknown field is named itself
         if isinstance(spec.get("axes"), list):
             names |= {str(k) for a in spec["axes"] if isinstance(a, dict) for k in a}
+            names |= {f"axes[{i}]" for i in range(len(spec["axes"]))}
+        if isinstance(spec.get("controllers"), list):
+            names |= {str(k) for c in spec["controllers"] if isinstance(c, dict) for k in c}
+            names |= {f"controllers[{i}]" for i in range(len(spec["controllers"]))}
         if isinstance(spec.get("set"), dict):
             names |= {str(k) for k in spec["set"]}
         if isinstance(spec.get("axes"), list):

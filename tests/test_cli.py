@@ -89,7 +89,7 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
     p = ftsmc_cli("reproduce", "--out", str(out))
     assert p.returncode == 0, p.stderr
     files = set(os.listdir(out))
-    pngs = sorted(f for f in files if f.endswith(".png"))
+    pngs = sorted(f for f in files if f.endswith(".png") and f.startswith("fig"))
     assert [f[:5] for f in pngs] == ["fig02", "fig03", "fig04", "fig05", "fig06", "fig07", "fig09", "fig10"]
     assert {"metrics.csv", "report.md"} <= files
     report = (out / "report.md").read_text()
@@ -110,6 +110,11 @@ def test_reproduce_writes_figures_metrics_and_report(tmp_path):
         rows = list(csv.DictReader(fh))
     base = {(r["run"], r["controller"]): r for r in rows if r["variant"] == "defaults"}
     assert len(base) == 8
+    family = {(r["run"], r["controller"]) for r in rows if r["variant"] == "family"}
+    assert family == {(run, c) for run in ftsmc.PAPER_RUNS for c in ftsmc.CONTROLLERS}
+    assert "The controller family on the paper's runs" in report and "not tuned designs" in report
+    for run in ftsmc.PAPER_RUNS:
+        assert (out / f"family_{run}.png").stat().st_size > 10_000
     api = ftsmc.simulate("noisy", "pid", seed=0)
     assert float(base[("noisy", "pid")]["rms_e1"]) == api.metrics["rms_e1"]
 

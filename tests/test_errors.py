@@ -23,6 +23,7 @@ def in_range(kind: str, x: float) -> bool:
         "nonnegative": x >= 0,
         "nonzero": x != 0,
         "open_unit": 0 < x < 1,
+        "one_to_two": 1 < x < 2,
     }[kind]
 
 
@@ -50,6 +51,12 @@ OUT_OF_RANGE = {
         st.floats(max_value=0.0, allow_infinity=False),
         st.floats(min_value=1.0, allow_infinity=False),
         st.sampled_from([0.0, -0.0, 1.0, 1e308, -5e-324]),
+    ),
+    "one_to_two": st.one_of(
+        NON_FINITE,
+        st.floats(max_value=1.0, allow_infinity=False),
+        st.floats(min_value=2.0, allow_infinity=False),
+        st.sampled_from([1.0, 2.0, 0.0, -1.0, 1e308]),
     ),
 }
 

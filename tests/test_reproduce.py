@@ -47,7 +47,8 @@ def test_the_report_prints_the_readings_the_runs_used(tmp_path, monkeypatch):
     assert "`accel=model`" in report and "`phi_sdot=model`" in report
     assert "h = 0.005 s" in report and "`docs/model.md`" in report and "MODEL.md" not in report
     assert "With χ = 3," in report
-    assert "ran 8 closed-loop simulations" in report
+    # 8 runs of the one variant, and every law on the four paper runs for the family section.
+    assert f"ran {8 + 4 * len(ftsmc.CONTROLLERS)} closed-loop simulations" in report
 
 
 def test_figures_are_numbered_as_the_engine_says(tmp_path, runs):

@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # pragma: no cover
     from ftsmc.simulation import SimulationResult
 
-COLORS = {"ftsmc": "tab:blue", "pid": "tab:orange"}
-LABELS = {"ftsmc": "FTSMC", "pid": "PID"}
+COLORS = {"ftsmc": "tab:blue", "pid": "tab:orange", "smc": "tab:green", "ntsmc": "tab:purple", "sta": "tab:brown"}
+LABELS = {"ftsmc": "FTSMC", "pid": "PID", "smc": "SMC", "ntsmc": "NTSMC", "sta": "STA"}
 
 
 def _pyplot() -> Any:
@@ -77,4 +77,22 @@ def paper_figure(results: Sequence[SimulationResult], which: str, number: int, t
     bottom.legend(loc="upper right")
     bottom.set_xlabel("time (s)")
     fig.suptitle(f"Fig. {number} counterpart: {title}")
+    return fig
+
+
+def family_figure(results: Sequence[SimulationResult], title: str) -> Any:
+    """Every law of the family on one run: (a) the true tracking error e1 (mm) and (b) the
+    control output u (m), each on one scale shared by all laws."""
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+    for r in results:
+        kw = dict(color=COLORS.get(r.controller), lw=0.8, label=LABELS.get(r.controller, r.controller))
+        top.plot(r.t, 1e3 * r.e1, **kw)
+        bottom.plot(r.t, r.u, **kw)
+    top.set_ylabel("(a) tracking error e1 (mm)")
+    bottom.set_ylabel("(b) control output u (m)")
+    bottom.set_xlabel("time (s)")
+    # Outside the axes: a legend over the traces would hide data.
+    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.suptitle(title)
     return fig

@@ -135,9 +135,13 @@ class Claim:
         return self.numbers.evidence()
 
 
+#: The paper's comparison: its FTSMC against its PID (the family has its own section).
+PAPER_CONTROLLERS = ("ftsmc", "pid")
+
+
 def run_all(overrides: dict[str, Any], seed: int) -> Runs:
     """The four paper runs under both controllers with ``overrides``."""
-    return {(run, c): simulate(run, c, seed=seed, **overrides) for run in PAPER_RUNS for c in CONTROLLERS}
+    return {(run, c): simulate(run, c, seed=seed, **overrides) for run in PAPER_RUNS for c in PAPER_CONTROLLERS}
 
 
 def evaluate_claims(runs: Runs) -> list[Claim]:
@@ -223,7 +227,7 @@ def _figures(runs: Runs, out: str) -> list[tuple[int, str, str]]:
 
     made = []
     for run in PAPER_RUNS:
-        pair = [runs[(run, c)] for c in CONTROLLERS]
+        pair = [runs[(run, c)] for c in PAPER_CONTROLLERS]
         for number, which in zip(PAPER_FIGURES[run], ("states", "control"), strict=True):
             name = f"fig{number:02d}_{run}_{which}.png"
             fig = paper_figure(pair, which, number, f"{run} run ({RUN_TITLES[run]})")
@@ -234,7 +238,7 @@ def _figures(runs: Runs, out: str) -> list[tuple[int, str, str]]:
 
 
 def _metrics_table(runs: Runs) -> list[str]:
-    p = runs[(PAPER_RUNS[0], CONTROLLERS[0])].params
+    p = next(iter(runs.values())).params
     pre, post = f"[0,{p['t_event']:g})", f"[{p['t_event']:g},{p['t_end']:g}]"
     cols = [
         ("rms_e1_pre", f"RMS e1 {pre}"),
@@ -287,6 +291,26 @@ def _disturbance_chi(p: dict[str, Any]) -> list[str]:
     ]
 
 
+def _family(seed: int, out: str) -> tuple[Runs, list[tuple[str, str]]]:
+    """Every law of the family on the four paper runs with its default gains, and one figure
+    per run overlaying them all."""
+    import matplotlib.pyplot as plt  # the backend is the caller's (the CLI chooses Agg)
+
+    from ftsmc.plotting import family_figure
+
+    runs = {(run, c): simulate(run, c, seed=seed) for run in PAPER_RUNS for c in CONTROLLERS}
+    made = []
+    for run in PAPER_RUNS:
+        name = f"family_{run}.png"
+        fig = family_figure(
+            [runs[(run, c)] for c in CONTROLLERS], f"Every law, default gains: {run} run ({RUN_TITLES[run]})"
+        )
+        fig.savefig(os.path.join(out, name), dpi=110)
+        plt.close(fig)
+        made.append((run, name))
+    return runs, made
+
+
 def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Run the paper's runs and the sensitivity study; write figures, ``metrics.csv`` and ``report.md`` into ``out``."""
     start = time.perf_counter()
@@ -295,12 +319,13 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     base = study[0][2]
     verdicts = {label: evaluate_claims(runs) for label, _, runs in study}
     figures = _figures(base, out)
-    _write_metrics(os.path.join(out, "metrics.csv"), [(label, runs) for label, _, runs in study])
     chi = chi_requirement(base[("nominal", "ftsmc")])
+    family, family_figures = _family(seed, out)
+    _write_metrics(os.path.join(out, "metrics.csv"), [(label, runs) for label, _, runs in study] + [("family", family)])
     elapsed = time.perf_counter() - start
 
     prm = base[("nominal", "ftsmc")].params
-    runs_per_variant = len(PAPER_RUNS) * len(CONTROLLERS)
+    runs_per_variant = len(PAPER_RUNS) * len(PAPER_CONTROLLERS)
     lines = [
         "# ftsmc reproduction of Amirkhani, Mobayen et al. (IJARS 2019)",
         "",
@@ -358,17 +383,34 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
         "`metrics.csv` holds every metric of every run of every variant.",
         "",
     ]
+    laws = {law["name"]: law for law in _core.laws()}
+    lines += [
+        "## The controller family on the paper's runs",
+        "",
+        "Every law of ftsmc on the same plant, runs and noise, each with its **default gains: starting points that",
+        "track the nominal reference, not tuned designs** (`ftsmc tune` finds tuned ones). Their models and",
+        f'derivations are in `{MODEL_DOC}`, "The controller family".',
+        "",
+        "| law | what | source |",
+        "|---|---|---|",
+        *(f"| {n} | {laws[n]['title']} | {laws[n]['source']} |" for n in CONTROLLERS),
+        "",
+        *_metrics_table(family),
+        "",
+    ]
+    for run, name in family_figures:
+        lines += [f"### Every law: {run} run", "", f"![every law, {run} run]({name})", ""]
     lines += [
         "## How this was made",
         "",
-        f"`ftsmc reproduce --out {out}` ran {runs_per_variant * len(VARIANTS)} closed-loop simulations and drew "
-        f"{len(figures)} figures in {elapsed:.1f} s.",
+        f"`ftsmc reproduce --out {out}` ran {runs_per_variant * len(VARIANTS) + len(family)} closed-loop simulations and "
+        f"drew {len(figures) + len(family_figures)} figures in {elapsed:.1f} s.",
         "Metrics are accumulated during each run on the output grid t_n = n·h (trapezoidal integrals; e1 is the true error).",
         "",
     ]
     with open(os.path.join(out, "report.md"), "w") as fh:
         fh.write("\n".join(lines))
-    log(f"wrote {len(figures)} figures, metrics.csv and report.md to {out} in {elapsed:.1f} s")
+    log(f"wrote {len(figures) + len(family_figures)} figures, metrics.csv and report.md to {out} in {elapsed:.1f} s")
     for c in verdicts["defaults"]:
         log(f"  {c.source:>9}  {c.statement}: {'holds' if c.holds else 'does not hold'} ({c.evidence})")
     return {"claims": verdicts, "elapsed": elapsed, "figures": [n for _, n, _ in figures]}

@@ -1,4 +1,4 @@
-//! Friction laws of the plant (MODEL.md "Plant"; eqs. 17 and 19).
+//! Friction laws of the plant (docs/model.md "Plant"; eqs. 17 and 19).
 
 use crate::lanes::{per_lane, Real};
 use crate::params::{FrictionKind, Params};
@@ -13,7 +13,7 @@ pub trait FrictionLaw<T: Real>: Sized {
     fn force(&self, x2: T, f_applied: T, m: T, g: T) -> T;
 }
 
-/// Karnopp stick–slip (MODEL.md default; eq. 19 read physically).
+/// Karnopp stick–slip (docs/model.md default; eq. 19 read physically).
 ///
 /// Sliding (|x2| > v_tol): `F_f = −μ_k·m·g·sgn(x2)`. Stuck: the friction
 /// cancels the applied force up to the static limit,

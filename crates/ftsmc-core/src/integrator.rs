@@ -1,4 +1,4 @@
-//! Fixed-step Bogacki–Shampine RK3 (Simulink's ode3; MODEL.md "Integration").
+//! Fixed-step Bogacki–Shampine RK3 (Simulink's ode3; docs/model.md "Integration").
 //!
 //! Tableau (Bogacki & Shampine 1989, the 3rd-order solution of their 3(2) pair):
 //!

@@ -4,7 +4,7 @@
 //! Amirkhani, Mobayen et al., "Fast terminal sliding mode tracking control of
 //! nonlinear uncertain mass–spring system with experimental verifications"
 //! (IJARS 2019), under the FTSMC of its Theorem 1 and the PID it compares with,
-//! as pinned by the project's MODEL.md.
+//! as pinned by the project's docs/model.md.
 //!
 //! - [`plant`] and [`friction`]: eqs. 1, 17–19, mass step and disturbance force;
 //! - [`reference`]: the sinusoidal reference and its derivatives;

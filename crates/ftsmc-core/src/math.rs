@@ -6,7 +6,7 @@
 //! last bit differs between systems. The same parameters and seed then give the same
 //! numbers everywhere.
 
-/// `sgn(x)`: −1, 0 or +1, with `sgn(0) = 0` (MODEL.md); NaN stays NaN.
+/// `sgn(x)`: −1, 0 or +1, with `sgn(0) = 0` (docs/model.md); NaN stays NaN.
 #[inline]
 pub fn sgn(x: f64) -> f64 {
     if x > 0.0 {
@@ -18,7 +18,7 @@ pub fn sgn(x: f64) -> f64 {
     }
 }
 
-/// `sig(x, p) = sgn(x)·|x|^p`, the paper's `x^p` for every real x (MODEL.md).
+/// `sig(x, p) = sgn(x)·|x|^p`, the paper's `x^p` for every real x (docs/model.md).
 #[inline]
 pub fn sig(x: f64, p: f64) -> f64 {
     sgn(x) * pow(x.abs(), p)

@@ -1,4 +1,4 @@
-//! The one vocabulary of parameters (MODEL.md, "One vocabulary"), its defaults,
+//! The one vocabulary of parameters (docs/model.md, "One vocabulary"), its defaults,
 //! allowed ranges and the four paper runs.
 //!
 //! Every parameter has one name, used alike by the Python API (keywords), the
@@ -89,7 +89,7 @@ pub enum Kind {
 pub struct ParamSpec {
     /// The parameter's one name.
     pub name: &'static str,
-    /// Its group in MODEL.md's table (plant, FTSMC, …).
+    /// Its group in docs/model.md's table (plant, FTSMC, …).
     pub group: &'static str,
     /// SI unit, or "-" for dimensionless / choices.
     pub unit: &'static str,
@@ -99,7 +99,7 @@ pub struct ParamSpec {
     pub kind: Kind,
 }
 
-/// Friction law of the plant (MODEL.md "Plant").
+/// Friction law of the plant (docs/model.md "Plant").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrictionKind {
     /// Stick–slip with static μ_s while |x2| ≤ v_tol, kinetic μ_k otherwise (eq. 19 read physically).
@@ -108,7 +108,7 @@ pub enum FrictionKind {
     Sign,
 }
 
-/// Where the FTSMC's σ takes the acceleration from (MODEL.md `accel`).
+/// Where the FTSMC's σ takes the acceleration from (docs/model.md `accel`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AccelSource {
     /// The plant's true ẋ2 at that stage (σ is the paper's σ of eq. 7).
@@ -117,7 +117,7 @@ pub enum AccelSource {
     Model,
 }
 
-/// Which ṡ multiplies Φ in u̇ (MODEL.md `phi_sdot`).
+/// Which ṡ multiplies Φ in u̇ (docs/model.md `phi_sdot`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PhiSdot {
     /// The nominal-model ŝ' printed in eq. 8.
@@ -126,7 +126,7 @@ pub enum PhiSdot {
     Sigma,
 }
 
-/// How the controller is evaluated by the integrator (MODEL.md "Integration").
+/// How the controller is evaluated by the integrator (docs/model.md "Integration").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
     /// At every RK3 stage, as Simulink's ode3 does.
@@ -169,7 +169,7 @@ macro_rules! vocabulary {
     ) => {
         /// Every parameter of a closed-loop run, by its vocabulary name.
         ///
-        /// [`Params::default`] is MODEL.md's defaults (noise on, no mass step);
+        /// [`Params::default`] is docs/model.md's defaults (noise on, no mass step);
         /// [`PaperRun::params`] gives the four runs of the paper.
         #[derive(Debug, Clone, PartialEq)]
         pub struct Params {
@@ -183,7 +183,7 @@ macro_rules! vocabulary {
             }
         }
 
-        /// The vocabulary, in MODEL.md's order: one entry per parameter.
+        /// The vocabulary, in docs/model.md's order: one entry per parameter.
         pub const VOCABULARY: &[ParamSpec] = &[
             $( ParamSpec { name: stringify!($rf), group: $group, unit: $unit, doc: $doc, kind: Kind::Real(Range::$range) }, )*
             $( ParamSpec { name: stringify!($cf), group: $cgroup, unit: "-", doc: $cdoc, kind: Kind::Choice($cty::NAMES) }, )*
@@ -303,7 +303,7 @@ fn unknown_parameter(name: &str) -> Error {
     Error::unknown_parameter(name, &known)
 }
 
-/// Index of the noise sample held at time `t`: `⌊t/period + 10⁻⁹⌋` (MODEL.md "Measurement";
+/// Index of the noise sample held at time `t`: `⌊t/period + 10⁻⁹⌋` (docs/model.md "Measurement";
 /// the 10⁻⁹ absorbs round-off of `n·h` at sample boundaries).
 #[inline]
 pub fn sample_index(t: f64, period: f64) -> usize {
@@ -324,7 +324,7 @@ impl Params {
         (self.t_end / self.h * (1.0 - 1e-12)).ceil().max(1.0) as usize
     }
 
-    /// The measurement noise's standard deviation `noise_amp·√noise_var` (MODEL.md
+    /// The measurement noise's standard deviation `noise_amp·√noise_var` (docs/model.md
     /// "Measurement"); 0 means noise off.
     pub fn noise_scale(&self) -> f64 {
         self.noise_amp * self.noise_var.sqrt()
@@ -383,7 +383,7 @@ impl Params {
     }
 }
 
-/// The four runs of the paper (MODEL.md, "The paper's runs").
+/// The four runs of the paper (docs/model.md, "The paper's runs").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PaperRun {
     /// Figs. 2–3: no noise, disturbance from 20 s.
@@ -402,7 +402,7 @@ impl PaperRun {
     /// Every run, in the paper's order.
     pub const ALL: [PaperRun; 4] = [PaperRun::Nominal, PaperRun::Noisy, PaperRun::NoisyMass, PaperRun::Experiment];
 
-    /// The run's parameters: MODEL.md's defaults with the run's noise, disturbance and Δm.
+    /// The run's parameters: docs/model.md's defaults with the run's noise, disturbance and Δm.
     pub fn params(self) -> Params {
         let mut p = Params::default();
         match self {

@@ -1,4 +1,4 @@
-//! The mass–spring plant (MODEL.md "Plant"; eqs. 1, 17–19).
+//! The mass–spring plant (docs/model.md "Plant"; eqs. 1, 17–19).
 
 use crate::friction::FrictionLaw;
 use crate::lanes::{per_lane, Real};

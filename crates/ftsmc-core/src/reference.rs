@@ -1,4 +1,4 @@
-//! The reference trajectory and its closed-form derivatives (MODEL.md "Reference").
+//! The reference trajectory and its closed-form derivatives (docs/model.md "Reference").
 
 use crate::lanes::Real;
 use crate::math::{cos, sin};

@@ -1,5 +1,5 @@
 //! The fast terminal sliding mode controller of Theorem 1 (eqs. 6–8), as pinned
-//! by MODEL.md "FTSMC".
+//! by docs/model.md "FTSMC".
 
 use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
 use crate::lanes::{per_lane, Real};
@@ -46,7 +46,7 @@ pub struct Ftsmc<T = f64> {
     pub phi_sdot: PhiSdot,
 }
 
-/// Every intermediate quantity of the FTSMC at one instant (MODEL.md "FTSMC").
+/// Every intermediate quantity of the FTSMC at one instant (docs/model.md "FTSMC").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FtsmcTerms<T = f64> {
     /// `f̂ = −a·x1m − μ̂·g·sgn(x2m)`.
@@ -108,7 +108,7 @@ impl<T> Ftsmc<T> {
     pub const INFO: LawInfo = LawInfo {
         name: "ftsmc",
         title: "fast terminal sliding mode control (Theorem 1)",
-        source: "Amirkhani, Mobayen et al., IJARS 16(1), 2019, eqs. 6-8 (MODEL.md \"FTSMC\")",
+        source: "Amirkhani, Mobayen et al., IJARS 16(1), 2019, eqs. 6-8 (docs/model.md \"FTSMC\")",
         state: "u itself, driven by u-dot of eq. 8 (u(0) = 0)",
         group: "FTSMC",
         step_rate: step_rate,

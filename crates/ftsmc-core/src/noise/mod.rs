@@ -1,4 +1,4 @@
-//! Measurement noise (MODEL.md "Measurement"): `n = a·√v·N(0,1)`, drawn once
+//! Measurement noise (docs/model.md "Measurement"): `n = a·√v·N(0,1)`, drawn once
 //! per `noise_period` and held, independently for position and velocity.
 //!
 //! The seeded stream is counter-based: sample k of channel c of run i under

@@ -1,6 +1,6 @@
 //! One closed-loop run: plant + reference + noise + control law, integrated by BS3.
 //!
-//! The state is `y = (x1, x2, z)` with `z` the controller's state (MODEL.md
+//! The state is `y = (x1, x2, z)` with `z` the controller's state (docs/model.md
 //! "Integration"). In `continuous` mode the law is evaluated inside `F` at
 //! every stage, with the noise sample of the current step held; in `sampled`
 //! mode it is evaluated once per `control_period` at the step start, `u` is

@@ -460,20 +460,26 @@ pub(super) fn spec_error(field: impl Into<String>, reason: impl Into<String>) ->
     Error::Spec { field: field.into(), reason: reason.into() }
 }
 
-/// Refuse an unknown field of the spec or of an axis by name, suggesting the closest.
+/// Refuse an unknown field of the spec, of an axis or of a controller instance by name,
+/// suggesting the closest (an empty name is refused naming the table it is in).
 fn check_field_names(spec: &serde_json::Value) -> Result<(), Error> {
     let Some(top) = spec.as_object() else { return Ok(()) };
-    if let Some(k) = top.keys().find(|k| !SPEC_FIELDS.contains(&k.as_str())) {
-        return Err(Error::unknown_name("sweep spec field", k, SPEC_FIELDS));
-    }
-    for axis in top.get("axes").and_then(|a| a.as_array()).into_iter().flatten() {
-        if let Some(k) = axis.as_object().and_then(|o| o.keys().find(|k| !AXIS_FIELDS.contains(&k.as_str()))) {
-            return Err(Error::unknown_name("axis field", k, AXIS_FIELDS));
+    let unknown = |table: String, what: &'static str, o: &serde_json::Map<String, serde_json::Value>, known: &[&str]| {
+        match o.keys().find(|k| !known.contains(&k.as_str())) {
+            Some(k) if k.trim().is_empty() => Err(spec_error(table, format!("an empty field name {k:?}: one of {}", known.join(", ")))),
+            Some(k) => Err(Error::unknown_name(what, k, known)),
+            None => Ok(()),
+        }
+    };
+    unknown("spec".into(), "sweep spec field", top, SPEC_FIELDS)?;
+    for (a, axis) in top.get("axes").and_then(|a| a.as_array()).into_iter().flatten().enumerate() {
+        if let Some(o) = axis.as_object() {
+            unknown(format!("axes[{a}]"), "axis field", o, AXIS_FIELDS)?;
         }
     }
-    for c in top.get("controllers").and_then(|a| a.as_array()).into_iter().flatten() {
-        if let Some(k) = c.as_object().and_then(|o| o.keys().find(|k| !INSTANCE_FIELDS.contains(&k.as_str()))) {
-            return Err(Error::unknown_name("controller instance field", k, INSTANCE_FIELDS));
+    for (c, inst) in top.get("controllers").and_then(|a| a.as_array()).into_iter().flatten().enumerate() {
+        if let Some(o) = inst.as_object() {
+            unknown(format!("controllers[{c}]"), "controller instance field", o, INSTANCE_FIELDS)?;
         }
     }
     Ok(())
