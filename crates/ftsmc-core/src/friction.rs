@@ -11,6 +11,11 @@ pub trait FrictionLaw<T: Real>: Sized {
     /// Friction force `F_f` (N) on a mass `m` moving at `x2` (m/s) under the
     /// other forces `f_applied` (N), with gravity `g`.
     fn force(&self, x2: T, f_applied: T, m: T, g: T) -> T;
+
+    /// 1 where the mass is stuck, static friction holding it against `f_applied`, else 0.
+    fn holds(&self, _x2: T, _f_applied: T, _m: T, _g: T) -> T {
+        T::splat(0.0)
+    }
 }
 
 /// Karnopp stick–slip (docs/model.md default; eq. 19 read physically).
@@ -40,6 +45,13 @@ impl<T: Real> FrictionLaw<T> for Karnopp<T> {
         // Written out rather than a clamp of min/max: a NaN force stays NaN.
         let held = T::select(f_applied.gt(limit), limit, T::select(f_applied.lt(-limit), -limit, f_applied));
         T::select(x2.abs().gt(self.v_tol), sliding, -held)
+    }
+
+    /// Stuck: `|x2| ≤ v_tol` and `|F_a| ≤ μ_s·m·g`.
+    #[inline(always)]
+    fn holds(&self, x2: T, f_applied: T, m: T, g: T) -> T {
+        let stuck = T::and(x2.abs().le(self.v_tol), f_applied.abs().le(self.mu_s * m * g));
+        T::select(stuck, T::splat(1.0), T::splat(0.0))
     }
 }
 

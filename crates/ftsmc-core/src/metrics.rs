@@ -58,6 +58,17 @@ pub struct Metrics {
     pub sigma_settle_pre: f64,
     /// Time after which `|s| ≤ s_band` holds to the end (s).
     pub s_settle: f64,
+    /// Share of the run's time the mass sat stuck, static friction holding it (-).
+    pub stuck_share: f64,
+    /// The same over `[0, t_event)`.
+    pub stuck_share_pre: f64,
+    /// The same over `[t_event, t_end]`.
+    pub stuck_share_post: f64,
+    /// Largest per-step local error estimate of x1 (m): BS3's third-order solution minus the
+    /// midpoint's second-order one ([`crate::integrator::bs3_step_with_error`]).
+    pub err_est_max: f64,
+    /// RMS over the run's steps of that estimate (m).
+    pub err_est_rms: f64,
     /// Whether the run stayed finite to its end.
     pub finite: bool,
     /// Time of the last sample (s).
@@ -68,7 +79,7 @@ pub struct Metrics {
 
 impl Metrics {
     /// Number of metrics.
-    pub const COUNT: usize = 25;
+    pub const COUNT: usize = 30;
 
     /// Every metric, in the order of [`Metrics::values`]: name, unit, meaning.
     pub const SPECS: [MetricSpec; Metrics::COUNT] = [
@@ -98,6 +109,19 @@ impl Metrics {
         },
         MetricSpec { name: "sigma_settle_pre", unit: "s", doc: "the same over [0, t_event) only" },
         MetricSpec { name: "s_settle", unit: "s", doc: "time after which |s| <= s_band to the end" },
+        MetricSpec {
+            name: "stuck_share",
+            unit: "-",
+            doc: "share of the run's time stuck: |x2| <= v_tol with static friction holding (Karnopp)",
+        },
+        MetricSpec { name: "stuck_share_pre", unit: "-", doc: "share of [0, t_event) stuck" },
+        MetricSpec { name: "stuck_share_post", unit: "-", doc: "share of [t_event, t_end] stuck" },
+        MetricSpec {
+            name: "err_est_max",
+            unit: "m",
+            doc: "largest per-step local error estimate of x1 (BS3 minus its midpoint second-order solution)",
+        },
+        MetricSpec { name: "err_est_rms", unit: "m", doc: "RMS over the steps of the local error estimate of x1" },
         MetricSpec { name: "finite", unit: "-", doc: "1 if the run stayed finite to its end, else 0" },
         MetricSpec { name: "t_final", unit: "s", doc: "time of the last sample" },
         MetricSpec { name: "samples", unit: "-", doc: "number of output samples" },
@@ -141,6 +165,11 @@ impl Metrics {
             self.sigma_settle,
             self.sigma_settle_pre,
             self.s_settle,
+            self.stuck_share,
+            self.stuck_share_pre,
+            self.stuck_share_post,
+            self.err_est_max,
+            self.err_est_rms,
             if self.finite { 1.0 } else { 0.0 },
             self.t_final,
             self.samples as f64,
@@ -156,18 +185,21 @@ struct WindowSums<T: Real> {
     itae: T,
     max_abs: T,
     duration: T,
+    /// Time stuck: an interval counts when its start is stuck.
+    stuck: T,
 }
 
 impl<T: Real> WindowSums<T> {
     fn new() -> Self {
         let zero = T::splat(0.0);
-        WindowSums { iae: zero, ise: zero, itae: zero, max_abs: zero, duration: zero }
+        WindowSums { iae: zero, ise: zero, itae: zero, max_abs: zero, duration: zero, stuck: zero }
     }
 
     /// The trapezoid over `[t0, t1]`, in the lanes of `on`.
     #[inline(always)]
-    fn add_interval(&mut self, t0: T, e0: T, t1: T, e1: T, on: T::Mask) {
+    fn add_interval(&mut self, t0: T, e0: T, stuck0: T, t1: T, e1: T, on: T::Mask) {
         let dt = t1 - t0;
+        self.stuck = T::select(on, self.stuck + stuck0 * dt, self.stuck);
         let (a0, a1) = (e0.abs(), e1.abs());
         let half = T::splat(0.5);
         self.iae = T::select(on, self.iae + half * (a0 + a1) * dt, self.iae);
@@ -186,6 +218,16 @@ impl<T: Real> WindowSums<T> {
         let (ise, duration) = (self.ise.lane(i), self.duration.lane(i));
         let rms = if duration > 0.0 { (ise / duration).sqrt() } else { f64::NAN };
         ErrorWindow { rms, max_abs: self.max_abs.lane(i), iae: self.iae.lane(i), ise, itae: self.itae.lane(i), duration }
+    }
+
+    /// The share of the window's time stuck (NaN for an empty window).
+    fn stuck_share(&self, i: usize) -> f64 {
+        let duration = self.duration.lane(i);
+        if duration > 0.0 {
+            self.stuck.lane(i) / duration
+        } else {
+            f64::NAN
+        }
     }
 }
 
@@ -248,7 +290,7 @@ impl<T: Real> Settling<T> {
 #[derive(Debug, Clone)]
 pub struct MetricsLanes<T: Real> {
     t_event: T,
-    prev: Option<(T, T, T)>, // (t, e1, u): every lane alive now has pushed every earlier sample
+    prev: Option<(T, T, T, T)>, // (t, e1, u, stuck): every lane alive now has pushed every earlier sample
     whole: WindowSums<T>,
     pre: WindowSums<T>,
     post: WindowSums<T>,
@@ -260,6 +302,9 @@ pub struct MetricsLanes<T: Real> {
     s: Settling<T>,
     samples: T,
     t_final: T,
+    err_max: T,
+    err_sq: T,
+    steps: T,
 }
 
 /// The accumulator of one run.
@@ -283,19 +328,24 @@ impl<T: Real> MetricsLanes<T> {
             s: Settling::new(s_band),
             samples: zero,
             t_final: zero,
+            err_max: zero,
+            err_sq: zero,
+            steps: zero,
         }
     }
 
-    /// Add the sample at time `t` (true error `e1`, output `u`, sliding variables `s`, `sigma`)
-    /// to the lanes of `on` (the runs still going); the other lanes keep their values.
+    /// Add the sample at time `t` (true error `e1`, output `u`, sliding variables `s`, `sigma`,
+    /// and `stuck`, 1 where static friction holds the mass) to the lanes of `on` (the runs
+    /// still going); the other lanes keep their values.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn push_lanes(&mut self, t: f64, e1: T, u: T, s: T, sigma: T, on: T::Mask) {
+    pub fn push_lanes(&mut self, t: f64, e1: T, u: T, s: T, sigma: T, stuck: T, on: T::Mask) {
         let t = T::splat(t);
-        if let Some((t0, e0, u0)) = self.prev {
+        if let Some((t0, e0, u0, stuck0)) = self.prev {
             let before = t0.lt(self.t_event);
-            self.whole.add_interval(t0, e0, t, e1, on);
-            self.pre.add_interval(t0, e0, t, e1, T::and(on, before));
-            self.post.add_interval(t0, e0, t, e1, T::and(on, T::not(before)));
+            self.whole.add_interval(t0, e0, stuck0, t, e1, on);
+            self.pre.add_interval(t0, e0, stuck0, t, e1, T::and(on, before));
+            self.post.add_interval(t0, e0, stuck0, t, e1, T::and(on, T::not(before)));
             self.u_l2 = T::select(on, self.u_l2 + T::splat(0.5) * (u0 * u0 + u * u) * (t - t0), self.u_l2);
             self.u_tv = T::select(on, self.u_tv + (u - u0).abs(), self.u_tv);
         }
@@ -307,9 +357,17 @@ impl<T: Real> MetricsLanes<T> {
         self.u_max_abs = T::select(on, max_keep_nan(u.abs(), self.u_max_abs), self.u_max_abs);
         self.sigma.push(t, sigma, on);
         self.s.push(t, s, on);
-        self.prev = Some((t, e1, u));
+        self.prev = Some((t, e1, u, stuck));
         self.samples = T::select(on, self.samples + T::splat(1.0), self.samples);
         self.t_final = T::select(on, t, self.t_final);
+    }
+
+    /// Add one step's local error estimate of x1 to the lanes of `on`.
+    #[inline(always)]
+    pub fn push_step_error(&mut self, error: T, on: T::Mask) {
+        self.err_max = T::select(on, max_keep_nan(error.abs(), self.err_max), self.err_max);
+        self.err_sq = T::select(on, self.err_sq + error * error, self.err_sq);
+        self.steps = T::select(on, self.steps + T::splat(1.0), self.steps);
     }
 
     /// The metrics of lane `i`'s samples so far; `finite` says whether its run reached its end.
@@ -325,6 +383,18 @@ impl<T: Real> MetricsLanes<T> {
             sigma_settle: self.sigma.settle(i),
             sigma_settle_pre: self.sigma_pre.settle(i),
             s_settle: self.s.settle(i),
+            stuck_share: self.whole.stuck_share(i),
+            stuck_share_pre: self.pre.stuck_share(i),
+            stuck_share_post: self.post.stuck_share(i),
+            err_est_max: self.err_max.lane(i),
+            err_est_rms: {
+                let steps = self.steps.lane(i);
+                if steps > 0.0 {
+                    (self.err_sq.lane(i) / steps).sqrt()
+                } else {
+                    f64::NAN
+                }
+            },
             finite,
             t_final: self.t_final.lane(i),
             samples: self.samples.lane(i) as usize,
@@ -333,9 +403,9 @@ impl<T: Real> MetricsLanes<T> {
 }
 
 impl MetricsLanes<f64> {
-    /// Add the sample at time `t` (true error `e1`, output `u`, sliding variables `s`, `sigma`).
+    /// Add the sample at time `t` (true error `e1`, output `u`, sliding variables `s`, `sigma`), not stuck.
     pub fn push(&mut self, t: f64, e1: f64, u: f64, s: f64, sigma: f64) {
-        self.push_lanes(t, e1, u, s, sigma, true);
+        self.push_lanes(t, e1, u, s, sigma, 0.0, true);
     }
 
     /// The metrics of the samples pushed so far; `finite` says whether the run reached its end.

@@ -77,10 +77,18 @@ impl<T: Real, F: FrictionLaw<T>> Plant<T, F> {
     /// [`Plant::acceleration`] given `sin(ω_d·t)` from a shared time grid.
     #[inline(always)]
     pub fn acceleration_with(&self, t: f64, sin_wt: f64, x1: T, x2: T, u: T) -> T {
+        self.dynamics_with(t, sin_wt, x1, x2, u).0
+    }
+
+    /// The acceleration of [`Plant::acceleration_with`], and 1 where static friction holds
+    /// the mass stuck ([`FrictionLaw::holds`]), else 0.
+    #[inline(always)]
+    pub fn dynamics_with(&self, t: f64, sin_wt: f64, x1: T, x2: T, u: T) -> (T, T) {
         let after_step = T::splat(t).ge(self.t_m);
         let m = T::select(after_step, self.mass0 + self.dm, self.mass0);
         let f_applied = -self.k * x1 - self.k * u + self.disturbance(t, sin_wt);
         // Multiply by 1/m (computed once per run) rather than divide: within 1 ulp of the quotient.
-        (f_applied + self.friction.force(x2, f_applied, m, self.g)) * T::select(after_step, self.inv_mass1, self.inv_mass0)
+        let accel = (f_applied + self.friction.force(x2, f_applied, m, self.g)) * T::select(after_step, self.inv_mass1, self.inv_mass0);
+        (accel, self.friction.holds(x2, f_applied, m, self.g))
     }
 }

@@ -7,7 +7,7 @@ use nalgebra::SVector;
 use crate::controller::{ControlLaw, ControlRates, ControllerKind, Measurement, WithLaw};
 use crate::friction::{FrictionLaw, WithFriction};
 use crate::grid::TimeGrid;
-use crate::integrator::{bs3_step_with_k1, OdeSystem};
+use crate::integrator::{bs3_step_with_error, OdeSystem};
 use crate::lanes::{per_lane, Real};
 use crate::math::sin;
 use crate::metrics::{Metrics, MetricsLanes};
@@ -27,6 +27,8 @@ struct Evaluation<T> {
     dy: State<T>,
     u: T,
     accel: T,
+    /// 1 where static friction holds the mass stuck (dead code but at a step's start).
+    stuck: T,
     reference: ReferenceSample<T>,
     rates: ControlRates<T>,
 }
@@ -58,15 +60,15 @@ impl<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>> ClosedLoop<'
         match self.held_u {
             None => {
                 let u = self.law.output(y[2], &m);
-                let accel = self.plant.acceleration_with(t, sin_d, y[0], y[1], u);
+                let (accel, stuck) = self.plant.dynamics_with(t, sin_d, y[0], y[1], u);
                 let rates = self.law.rates(y[2], u, &m, accel);
-                Evaluation { dy: State::new(y[1], accel, rates.z_dot), u, accel, reference, rates }
+                Evaluation { dy: State::new(y[1], accel, rates.z_dot), u, accel, stuck, reference, rates }
             }
             Some(u) => {
-                let accel = self.plant.acceleration_with(t, sin_d, y[0], y[1], u);
+                let (accel, stuck) = self.plant.dynamics_with(t, sin_d, y[0], y[1], u);
                 let nan = T::splat(f64::NAN);
                 let rates = ControlRates { z_dot: T::splat(0.0), s: nan, sigma: nan };
-                Evaluation { dy: State::new(y[1], accel, T::splat(0.0)), u, accel, reference, rates }
+                Evaluation { dy: State::new(y[1], accel, T::splat(0.0)), u, accel, stuck, reference, rates }
             }
         }
     }
@@ -224,11 +226,11 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
                 });
             }
         }
-        acc.push_lanes(t, e1, ev.u, rates.s, rates.sigma, alive_mask);
+        acc.push_lanes(t, e1, ev.u, rates.s, rates.sigma, ev.stuck, alive_mask);
         if n_alive == 0 || n == n_steps {
             break;
         }
-        let y_next = bs3_step_with_k1(&mut cl, t, &y, h, &ev.dy);
+        let (y_next, error) = bs3_step_with_error(&mut cl, t, &y, h, &ev.dy);
         let finite = T::and(y_next[0].is_finite(), T::and(y_next[1].is_finite(), y_next[2].is_finite()));
         if T::any(T::and(alive_mask, T::not(finite))) {
             for i in 0..runs {
@@ -241,6 +243,8 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
             }
             alive_mask = T::mask_from_fn(|i| i < runs && alive[i]);
         }
+        // The lanes whose step went non-finite have just left `alive_mask`.
+        acc.push_step_error(error[0], alive_mask);
         y = y_next;
     }
     (0..runs).map(|i| (acc.finish_lane(i, status[i] == Status::Completed), status[i])).collect()

@@ -464,12 +464,13 @@ pub(super) fn spec_error(field: impl Into<String>, reason: impl Into<String>) ->
 /// suggesting the closest (an empty name is refused naming the table it is in).
 fn check_field_names(spec: &serde_json::Value) -> Result<(), Error> {
     let Some(top) = spec.as_object() else { return Ok(()) };
-    let unknown = |table: String, what: &'static str, o: &serde_json::Map<String, serde_json::Value>, known: &[&str]| {
-        match o.keys().find(|k| !known.contains(&k.as_str())) {
-            Some(k) if k.trim().is_empty() => Err(spec_error(table, format!("an empty field name {k:?}: one of {}", known.join(", ")))),
-            Some(k) => Err(Error::unknown_name(what, k, known)),
-            None => Ok(()),
-        }
+    let unknown = |table: String, what: &'static str, o: &serde_json::Map<String, serde_json::Value>, known: &[&str]| match o
+        .keys()
+        .find(|k| !known.contains(&k.as_str()))
+    {
+        Some(k) if k.trim().is_empty() => Err(spec_error(table, format!("an empty field name {k:?}: one of {}", known.join(", ")))),
+        Some(k) => Err(Error::unknown_name(what, k, known)),
+        None => Ok(()),
     };
     unknown("spec".into(), "sweep spec field", top, SPEC_FIELDS)?;
     for (a, axis) in top.get("axes").and_then(|a| a.as_array()).into_iter().flatten().enumerate() {
