@@ -21,6 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate::t_s, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::sigma_band, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::s_band, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::moreno_osorio_k2, m)?)?;
     m.add_function(wrap_pyfunction!(convert::resolve_params, m)?)?;
     m.add_function(wrap_pyfunction!(convert::noise_samples, m)?)?;
     m.add_function(wrap_pyfunction!(convert::vocabulary, m)?)?;

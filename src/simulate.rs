@@ -129,3 +129,10 @@ pub fn sigma_band(h: f64, chi: f64, kappa: f64, gamma: f64, eta: f64) -> f64 {
 pub fn s_band(sigma_band: f64, mu: f64, eta: f64) -> f64 {
     ftsmc_core::theory::s_band(sigma_band, mu, eta)
 }
+
+/// `moreno_osorio_k2(L, k1) -> float`: the least k2 that Moreno & Osorio (2012) prove
+/// sufficient for the super-twisting law at `k1` when |Δ̇| ≤ L (k2 must exceed it).
+#[pyfunction]
+pub fn moreno_osorio_k2(l: f64, k1: f64) -> f64 {
+    ftsmc_core::controller::sta::moreno_osorio_k2(l, k1)
+}

@@ -33,7 +33,16 @@ from ftsmc.simulation import (
     simulate,
 )
 from ftsmc.sweeps import SweepSpec, read_sweep, rerun, sweep
-from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
+from ftsmc.theory import (
+    ChiRequirement,
+    chi_requirement,
+    finite_time_bounds,
+    s_band,
+    sigma_band,
+    sta_gains,
+    t_s,
+    t_sigma,
+)
 
 __all__ = [
     "CONTROLLERS",
@@ -61,6 +70,7 @@ __all__ = [
     "resolve_params",
     "s_band",
     "sigma_band",
+    "sta_gains",
     "simulate",
     "sweep",
     "t_s",

@@ -50,6 +50,9 @@ class SimulationResult:
         computed from its measurements; NaN for the PID.
     accel : ndarray
         The plant's true acceleration (m/s²).
+    z : ndarray
+        The controller's state: the FTSMC's u (m), the PID's ∫e1 dt (m·s), the
+        super-twisting law's w (m/s²); 0 for a static law (smc, ntsmc).
     noise : ndarray
         Measurement noise ``(n1, n2)`` actually used, shape ``(noise samples, 2)``,
         one row per ``noise_period`` (empty when noise is off).
@@ -78,6 +81,7 @@ class SimulationResult:
     s: np.ndarray
     sigma: np.ndarray
     accel: np.ndarray
+    z: np.ndarray
     noise: np.ndarray
     metrics: dict[str, float]
     status: str
@@ -298,6 +302,7 @@ def simulate_keyed(run: str, controller: str, params: dict, seed: int, noise: An
         s=out["s"],
         sigma=out["sigma"],
         accel=out["accel"],
+        z=out["z"],
         noise=out["noise"],
         metrics=dict(out["metrics"]),
         status=out["status"],

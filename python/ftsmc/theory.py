@@ -175,3 +175,24 @@ def finite_time_bounds(result: SimulationResult) -> dict[str, float]:
         "s0": s0,
         "t_s": t_s(s0, p["lam"], p["mu"], p["eta"]),
     }
+
+
+def sta_gains(lipschitz: float, k1: float | None = None, margin: float = 1.2) -> tuple[float, float]:
+    """Super-twisting gains ``(k1, k2)`` that meet Moreno & Osorio's sufficient condition for
+    a perturbation with ``|Δ̇| ≤ lipschitz`` (m/s³): ``k1 > 0`` and ``k2 > 3L + 2L²/k1²``.
+
+    ``k1`` defaults to ``2·√L`` (any k1 > 0 satisfies the first condition); ``k2`` is
+    ``margin`` (> 1) times the bound, computed by the engine (``moreno_osorio_k2``). Note that
+    the popular ``k1 = 1.5√L, k2 = 1.1L`` is Levant's tuning of the *differentiator*, not a
+    sufficient condition for this controller: it fails the condition above.
+
+    References
+    ----------
+    Moreno & Osorio, "Strict Lyapunov functions for the super-twisting algorithm",
+    IEEE TAC 57(4):1035-1040, 2012; docs/model.md, "The controller family".
+    """
+    lip = _positive("lipschitz", lipschitz)
+    k1 = 2.0 * math.sqrt(lip) if k1 is None else _positive("k1", k1)
+    if not (isinstance(margin, (int, float)) and math.isfinite(margin) and margin > 1.0):
+        raise parameter_error("margin", margin, "a finite number > 1 (k2 must exceed the bound strictly)")
+    return k1, float(margin) * _core.moreno_osorio_k2(lip, k1)
