@@ -30,7 +30,9 @@ pub fn pow(x: f64, p: f64) -> f64 {
     pow_kernel(x, p)
 }
 
+#[allow(clippy::excessive_precision)] // musl's constants, digit for digit
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01; // ln 2 rounded to 32 significant bits: k·LN2_HI is exact
+#[allow(clippy::excessive_precision)]
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10; // ln 2 − LN2_HI
 
 /// The exact product `a·b = hi + lo`: `lo = fma(a, b, −hi)`.
@@ -121,7 +123,7 @@ pub fn pow_kernel(x: f64, y: f64) -> f64 {
 #[inline(always)]
 pub fn pow_fast_domain(x: f64, y: f64) -> bool {
     let b = x.to_bits();
-    b >= (1u64 << 52) && b < 0x7ff0_0000_0000_0000 && y.is_finite() && y != 0.0
+    ((1u64 << 52)..0x7ff0_0000_0000_0000).contains(&b) && y.is_finite() && y != 0.0
 }
 
 /// `x^y` on [`pow_fast_domain`], without branches; `ok` is false when the result

@@ -19,8 +19,7 @@ impl<F: FrictionLaw<f64>> OdeSystem<2> for HeldBase<F> {
 }
 
 fn plant<F: FrictionLaw<f64>>(friction: F) -> Plant<f64, F> {
-    let mut p = Params::default();
-    p.d_amp = 0.0;
+    let p = Params { d_amp: 0.0, ..Default::default() };
     Plant::new(&p, friction)
 }
 

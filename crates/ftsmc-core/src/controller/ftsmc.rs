@@ -111,7 +111,7 @@ impl<T> Ftsmc<T> {
         source: "Amirkhani, Mobayen et al., IJARS 16(1), 2019, eqs. 6-8 (docs/model.md \"FTSMC\")",
         state: "u itself, driven by u-dot of eq. 8 (u(0) = 0)",
         group: "FTSMC",
-        step_rate: step_rate,
+        step_rate,
     };
 }
 

@@ -326,6 +326,8 @@ impl<const N: usize> Real for Lanes<N> {
         // computes per lane the very operations pow_kernel performs.
         let mut out = [0.0; N];
         let mut all_ok = true;
+        // Indexed over three arrays at once, the shape the compiler vectorises as measured.
+        #[allow(clippy::needless_range_loop)]
         for i in 0..N {
             let (v, ok) = pow_core(self.0[i], y.0[i]);
             out[i] = v;
@@ -470,6 +472,7 @@ impl<T: Real> Real for Pair<T> {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // tests index several arrays by one lane
 mod tests {
     use super::*;
 

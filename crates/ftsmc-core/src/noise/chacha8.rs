@@ -168,6 +168,7 @@ impl ChaCha8Streams {
     #[inline(never)]
     unsafe fn refill(&mut self) {
         let mut v = [_mm512_setzero_si512(); 16];
+        #[allow(clippy::needless_range_loop)] // one load per state word, as the block function reads them
         for w in 0..16 {
             // SAFETY: `input[w]` is 16 u32.
             v[w] = unsafe { _mm512_loadu_si512(self.input[w].as_ptr().cast()) };
@@ -258,6 +259,7 @@ fn chacha8_block(input: [__m512i; 16]) -> [__m512i; 16] {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)] // tests index several arrays by one lane
 mod tests {
     use super::*;
     use rand_chacha::ChaCha8Rng;

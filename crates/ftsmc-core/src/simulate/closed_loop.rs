@@ -164,7 +164,10 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     for n in 0..=n_steps {
         let t = n as f64 * h;
         cl.step = n;
-        if n % STOP_CHECK_STEPS == 0 && n > 0 && !recorders.iter_mut().fold(true, |go, r| r.keep_going() && go) {
+        // `fold`, not `all`: every recorder is asked (each may act on being asked), not only up to the first `false`.
+        #[allow(clippy::unnecessary_fold)]
+        let keep_going = n % STOP_CHECK_STEPS != 0 || n == 0 || recorders.iter_mut().fold(true, |go, r| r.keep_going() && go);
+        if !keep_going {
             for i in (0..runs).filter(|&i| alive[i]) {
                 status[i] = Status::Stopped { t };
             }
