@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ftsmc import _core
-from ftsmc._errors import WrongTypeError, parameter_error, wrong_type
+from ftsmc._errors import WrongTypeError, parameter_error, unknown_name, wrong_type
 from ftsmc._limits import TRAJECTORY_BYTES_PER_SAMPLE, refuse_if_too_big
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -272,9 +272,8 @@ def simulate(
     arr = None if noise is None else _check_noise(noise)
     if not isinstance(run, str):
         raise wrong_type("run", run, "the name of a paper run: one of " + ", ".join(PAPER_RUNS))
-    if not isinstance(controller, str):
-        raise wrong_type("controller", controller, "the name of a control law: one of " + ", ".join(CONTROLLERS))
-    return simulate_keyed(run, controller, dict(params), seed, arr, 0)
+    controller, params = _instance(controller, dict(params))
+    return simulate_keyed(run, controller, params, seed, arr, 0)
 
 
 def simulate_keyed(run: str, controller: str, params: dict, seed: int, noise: Any, noise_key: int) -> SimulationResult:
@@ -346,6 +345,41 @@ def noise_samples(run: str = "nominal", **params: float | str) -> int:
 def parameters() -> list[dict[str, Any]]:
     """The vocabulary: for every parameter its name, group, unit, meaning, default and allowed values."""
     return [dict(d) for d in _core.vocabulary()]
+
+
+def laws() -> list[dict[str, Any]]:
+    """The control laws: for each its name, title, source, state, gain group and its gains
+    with their units and defaults (starting points, not tuned designs, for the family)."""
+    vocab = {p["name"]: p for p in _core.vocabulary()}
+    out = []
+    for law in _core.laws():
+        law = dict(law)
+        law["gains"] = {
+            g: {"unit": vocab[g]["unit"], "default": vocab[g]["default"], "doc": vocab[g]["doc"]} for g in law["gains"]
+        }
+        out.append(law)
+    return out
+
+
+def _instance(controller: Any, params: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+    """A law name, or an instance ``{"law": ..., "set": {...}}`` (``"name"`` allowed), as
+    (law, params): the instance's ``set`` applied first, explicit keywords may not repeat it."""
+    if isinstance(controller, str):
+        return controller, params
+    if not isinstance(controller, Mapping):
+        raise wrong_type("controller", controller, "a law's name or an instance {'law': ..., 'set': {...}}")
+    unknown = set(controller) - {"name", "law", "set"}
+    if unknown:
+        raise unknown_name("controller", sorted(unknown)[0], ["name", "law", "set"], what="controller instance field")
+    law, own = controller.get("law"), controller.get("set", {})
+    if not isinstance(law, str):
+        raise wrong_type("controller", law, "an instance's `law`: a law's name")
+    if not isinstance(own, Mapping):
+        raise wrong_type("controller", own, "an instance's `set`: a dict of parameters")
+    both = sorted(set(own) & set(params))
+    if both:
+        raise parameter_error(both[0], params[both[0]], "given once: the instance's `set` already sets it")
+    return law, {**own, **params}
 
 
 def metric_names() -> list[str]:
