@@ -172,13 +172,45 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG",
     )
     sm.add_argument("--png", default="map.png", help="file for --map (default map.png)")
+    sm.add_argument("--by", default=None, metavar="AXIS", help="also group by this axis (its levels, or 8 bins)")
+    sm.add_argument(
+        "--metrics", default=None, metavar="M1,M2", help="comma-separated metrics to show (default: every metric)"
+    )
+    sm.add_argument("--worst", type=int, default=5, help="worst rows to list with their rerun commands (default 5)")
+
+    rr = sub.add_parser(
+        "rerun",
+        help="rerun one row of a sweep with its trajectory; overlay other controllers on the same noise",
+        description="Rerun row INDEX of a sweep (SPEC: its TOML file or its results Parquet) and plot it; --compare "
+        "overlays other controllers at the same point, on the same noise realisation.",
+    )
+    rr.add_argument("spec", help="the sweep's TOML file, or the Parquet file `ftsmc sweep` wrote")
+    rr.add_argument("index", type=str, help="the row's index")
+    rr.add_argument("--compare", nargs="+", default=[], metavar="LAW", help="other controllers to overlay")
+    rr.add_argument("--png", default=None, help="write the figure to this PNG")
+    rr.add_argument("--csv", default=None, help="write the row's time series to this CSV")
+
+    rp = sub.add_parser(
+        "report",
+        help="one self-contained HTML report of a sweep",
+        description="Write one self-contained HTML file (figures inlined, no network at view time): the spec, run and "
+        "status counts, quantile tables with units, shares with intervals, failure maps, worst rows with their rerun "
+        "commands, step-size warnings.",
+    )
+    rp.add_argument("results", help="Parquet file written by `ftsmc sweep`")
+    rp.add_argument("--out", default="report.html", help="HTML file to write (default report.html)")
+    rp.add_argument(
+        "--threshold", action="append", default=[], metavar="METRIC<=VALUE", help="as for summarize (repeatable)"
+    )
+    rp.add_argument("--map", nargs=3, action="append", default=[], metavar=("X", "Y", "METRIC"), help="a failure map")
+    rp.add_argument("--metrics", default=None, metavar="M1,M2", help="comma-separated metrics for the tables")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ftsmc``; returns the exit status (2 for bad input)."""
     args = build_parser().parse_args(argv)
-    if args.command in ("reproduce", "summarize"):
+    if args.command in ("reproduce", "summarize", "rerun", "report"):
         _choose_backend()
     try:
         if args.command == "simulate":
@@ -197,11 +229,23 @@ def main(argv: Sequence[str] | None = None) -> int:
             from ftsmc.summarize import failure_map, parse_threshold, read_rows, summary_text
 
             thresholds = [parse_threshold(t) for t in args.threshold]
+            metrics = _metrics_arg(args.metrics)
             df = read_rows(args.results)
-            print(summary_text(df, thresholds))
+            print(summary_text(df, thresholds, metrics, args.by, results=args.results, worst=args.worst))
             if args.map:
-                failure_map(df, *args.map, args.png, thresholds[0] if thresholds else None)
+                failure_map(df, *args.map, args.png, thresholds=thresholds)
                 print(f"wrote {args.png}")
+        elif args.command == "rerun":
+            from ftsmc.report import rerun_cli
+
+            return rerun_cli(args.spec, args.index, args.compare, args.png, args.csv)
+        elif args.command == "report":
+            from ftsmc.report import write_report
+            from ftsmc.summarize import parse_threshold
+
+            thresholds = [parse_threshold(t) for t in args.threshold]
+            write_report(args.results, args.out, thresholds, args.map, _metrics_arg(args.metrics))
+            print(f"wrote {args.out}")
     except ParameterError as exc:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2
@@ -209,6 +253,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"ftsmc: error: {exc}", file=sys.stderr)
         return 2
     return 0
+
+
+def _metrics_arg(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    from ftsmc.summarize import check_metrics
+
+    return check_metrics([m.strip() for m in text.split(",") if m.strip()])
 
 
 def _choose_backend() -> None:

@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:  # pragma: no cover
     from ftsmc.simulation import SimulationResult
 
@@ -18,31 +20,59 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_result(result: SimulationResult, axes: Any = None) -> Any:
-    """Position, velocity, control output and sliding variables of one run (2×2 panels)."""
+def _legend_outside(ax: Any) -> None:
+    """A legend right of the axes, outside them: a legend over the traces would hide data."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, fontsize=8)
+
+
+def _add_line(ax: Any, x: Any, y: Any, label: str, **kw: Any) -> None:
+    """Plot, labelling the line only if no line on ``ax`` has that label yet (overlays add no duplicate entries)."""
+    taken = {line.get_label() for line in ax.get_lines()}
+    ax.plot(x, y, label=label if label not in taken else "_nolegend_", **kw)
+
+
+def plot_result(result: SimulationResult, axes: Any = None, *, ax: Any = None) -> Any:
+    """Position, velocity, control output and sliding variables of one run (2×2 panels); returns the figure.
+
+    ``ax`` (or ``axes``): four axes to draw into, as a 2×2 array or a list, as python-control's plots take. Calling
+    it again with the same axes overlays another run: the reference is drawn once, each legend names each line once,
+    and the title lists every run drawn.
+    """
     plt = _pyplot()
-    if axes is None:
-        fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True, constrained_layout=True)
-    else:
-        fig = axes.flat[0].figure
-    ax = axes.flat
+    target = ax if ax is not None else axes
+    if target is None:
+        fig, target = plt.subplots(2, 2, figsize=(12, 6.5), sharex=True, constrained_layout=True)
+    a = list(np.asarray(target, dtype=object).flat)
+    if len(a) != 4:
+        from ftsmc._errors import parameter_error
+
+        raise parameter_error("ax", f"{len(a)} axes", "four matplotlib axes (a 2×2 array or a list of four)")
+    fig = a[0].figure
+    name = LABELS.get(result.controller, result.controller)
     c = COLORS.get(result.controller, None)
-    ax[0].plot(result.t, result.x1d, "k--", lw=1, label="reference")
-    ax[0].plot(result.t, result.x1, color=c, lw=1, label=LABELS.get(result.controller, result.controller))
-    ax[0].set_ylabel("position x1 (m)")
-    ax[0].legend(loc="upper right")
-    ax[1].plot(result.t, result.x2, color=c, lw=1)
-    ax[1].set_ylabel("velocity x2 (m/s)")
-    ax[2].plot(result.t, result.u, color=c, lw=1)
-    ax[2].set_ylabel("control output u (m)")
-    if result.controller == "ftsmc":
-        ax[3].plot(result.t, result.sigma, color="tab:green", lw=1, label="σ (eq. 7)")
-        ax[3].plot(result.t, result.s, color="tab:red", lw=1, label="s (eq. 6)")
-        ax[3].legend(loc="upper right")
-    ax[3].set_ylabel("sliding variables")
-    for a in ax[2:]:
-        a.set_xlabel("time (s)")
-    fig.suptitle(f"{result.run} run, {LABELS.get(result.controller, result.controller)}")
+    _add_line(a[0], result.t, result.x1d, "reference", color="k", ls="--", lw=1)
+    _add_line(a[0], result.t, result.x1, name, color=c, lw=1)
+    a[0].set_ylabel("position x1 (m)")
+    _add_line(a[1], result.t, result.x2, name, color=c, lw=1)
+    a[1].set_ylabel("velocity x2 (m/s)")
+    _add_line(a[2], result.t, result.u, name, color=c, lw=1)
+    a[2].set_ylabel("control output u (m)")
+    if np.isfinite(result.sigma).any():
+        _add_line(a[3], result.t, result.sigma, f"σ (eq. 7, m/s²), {name}", lw=1)
+    if np.isfinite(result.s).any():
+        _add_line(a[3], result.t, result.s, f"s (eq. 6, m/s), {name}", lw=1)
+    a[3].set_ylabel("sliding variables s (m/s), σ (m/s²)")
+    for axis in a[2:]:
+        axis.set_xlabel("time (s)")
+    for axis in a:
+        if axis.get_legend_handles_labels()[0]:
+            _legend_outside(axis)
+    title = fig._suptitle.get_text() if fig._suptitle is not None else ""
+    mine = f"{result.run} run, {name}"
+    if not title:
+        fig.suptitle(mine)
+    elif name not in title:
+        fig.suptitle(f"{title}, {name}")
     return fig
 
 
@@ -65,16 +95,17 @@ def paper_figure(results: Sequence[SimulationResult], which: str, number: int, t
         else:
             top.plot(r.t, r.u, **kw)
             if r.controller == "ftsmc":
-                bottom.plot(r.t, r.sigma, color="tab:green", lw=0.9, label="σ (eq. 7)")
-                bottom.plot(r.t, r.s, color="tab:red", lw=0.9, label="s (eq. 6)")
+                bottom.plot(r.t, r.sigma, color="tab:green", lw=0.9, label="σ (eq. 7, m/s²)")
+                bottom.plot(r.t, r.s, color="tab:red", lw=0.9, label="s (eq. 6, m/s)")
     if which == "states":
         top.set_ylabel("(a) position x1 (m)")
         bottom.set_ylabel("(b) velocity x2 (m/s)")
     else:
         top.set_ylabel("(a) control output u (m)")
-        bottom.set_ylabel("(b) sliding variables (FTSMC)")
-    top.legend(loc="upper right")
-    bottom.legend(loc="upper right")
+        bottom.set_ylabel("(b) FTSMC's s (m/s), σ (m/s²)")
+    _legend_outside(top)
+    if bottom.get_legend_handles_labels()[0]:
+        _legend_outside(bottom)
     bottom.set_xlabel("time (s)")
     fig.suptitle(f"Fig. {number} counterpart: {title}")
     return fig

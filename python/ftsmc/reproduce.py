@@ -410,7 +410,15 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     ]
     with open(os.path.join(out, "report.md"), "w") as fh:
         fh.write("\n".join(lines))
-    log(f"wrote {len(figures) + len(family_figures)} figures, metrics.csv and report.md to {out} in {elapsed:.1f} s")
+    from ftsmc.report import write_markdown_report
+
+    write_markdown_report(
+        os.path.join(out, "report.md"), os.path.join(out, "report.html"), "ftsmc reproduction of Amirkhani et al. 2019"
+    )
+    log(
+        f"wrote {len(figures) + len(family_figures)} figures, metrics.csv, report.md and report.html to {out} "
+        f"in {elapsed:.1f} s"
+    )
     for c in verdicts["defaults"]:
         log(f"  {c.source:>9}  {c.statement}: {'holds' if c.holds else 'does not hold'} ({c.evidence})")
     return {"claims": verdicts, "elapsed": elapsed, "figures": [n for _, n, _ in figures]}

@@ -126,14 +126,15 @@ class SimulationResult:
         table = np.column_stack([self.columns()[c] for c in CSV_COLUMNS])
         np.savetxt(path, table, delimiter=",", header=",".join(CSV_COLUMNS), comments="", fmt="%.17g")
 
-    def plot(self, axes: Any = None) -> Any:
+    def plot(self, axes: Any = None, *, ax: Any = None) -> Any:
         """Plot position, velocity, control output and sliding variables; returns the figure.
 
-        matplotlib is imported only when this is called.
+        ``ax``: four axes to draw into (a 2×2 array or a list); the same axes again overlays another run without
+        repeating the reference in the legend. matplotlib is imported only when this is called.
         """
         from ftsmc.plotting import plot_result
 
-        return plot_result(self, axes=axes)
+        return plot_result(self, axes=axes, ax=ax)
 
 
 def _check_seed(seed: Any) -> int:

@@ -1,0 +1,225 @@
+"""Maps and summaries that compare, `ftsmc rerun`, the plot API and the HTML report (checked in a real browser)."""
+
+import io
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import ftsmc
+from ftsmc import _core
+from ftsmc.summarize import map_figure, share_interval, summary_text
+
+SPEC = """run = "noisy_mass"
+controllers = ["ftsmc", "pid"]
+samples = 12
+seed = 3
+[set]
+t_end = 22.0
+[[axes]]
+name = "m_c"
+uniform = [0.5, 3.0]
+[[axes]]
+name = "d_amp"
+uniform = [0.0, 10.0]
+"""
+
+
+def cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep")
+    (d / "s.toml").write_text(SPEC)
+    out = d / "r.parquet"
+    ftsmc.sweep(ftsmc.SweepSpec.from_toml(d / "s.toml"), out=out, threads=2, progress=False)
+    return d, out
+
+
+def _split_frame():
+    """ftsmc fails everywhere, pid passes everywhere: the map's two panels must not look alike."""
+    rng = np.random.default_rng(0)
+    n = 60
+    m_c, d_amp = rng.uniform(0.5, 3, n), rng.uniform(0, 10, n)
+    rows = []
+    for c, v in (("ftsmc", 0.02), ("pid", 0.001)):
+        rows.append(
+            pd.DataFrame({"controller": c, "status": "completed", "m_c": m_c, "d_amp": d_amp, "rms_e1_post": v})
+        )
+    return pd.concat(rows, ignore_index=True)
+
+
+def test_share_maps_use_one_fixed_scale_and_show_counts():
+    import matplotlib.pyplot as plt
+
+    fig = map_figure(_split_frame(), "m_c", "d_amp", "rms_e1_post", thresholds=[("rms_e1_post", "<=", 0.005)])
+    share_axes = [a for a in fig.axes if a.get_title().endswith("share")]
+    assert len(share_axes) == 2
+    meshes = [a.collections[0] for a in share_axes]
+    for m in meshes:
+        assert (m.norm.vmin, m.norm.vmax) == (0.0, 1.0)
+    colours = [m.to_rgba(m.get_array()).reshape(-1, 4)[~np.ma.getmaskarray(m.get_array()).ravel()] for m in meshes]
+    assert np.abs(colours[0].mean(axis=0) - colours[1].mean(axis=0)).sum() > 0.5  # 0 % and 100 % differ clearly
+    counts = sum(int(t.get_text()) for t in share_axes[0].texts)
+    assert counts == 60  # every run is counted in its cell
+    labels = [a.get_ylabel() for a in fig.axes]
+    assert any("share of runs with rms_e1_post <= 0.005 m" in lab for lab in labels)  # the colour bar, with unit
+    assert share_axes[0].get_xlabel() == "m_c (kg)" and share_axes[0].get_ylabel() == "d_amp (N)"
+    median_axes = [a for a in fig.axes if a.get_title() and not a.get_title().endswith("share")]
+    norms = {(a.collections[0].norm.vmin, a.collections[0].norm.vmax) for a in median_axes}
+    assert len(norms) == 1  # the metric has one scale for every controller
+    plt.close(fig)
+
+
+def test_a_threshold_on_another_metric_leaves_the_map_metric_alone():
+    import matplotlib.pyplot as plt
+
+    df = _split_frame().assign(rms_e1=0.1)
+    fig = map_figure(df, "m_c", "d_amp", "rms_e1_post", thresholds=[("rms_e1", "<=", 0.005)])
+    assert not [a for a in fig.axes if a.get_title().endswith("share")]
+    assert any("median rms_e1_post (m)" in a.get_ylabel() for a in fig.axes)
+    plt.close(fig)
+
+
+def test_clopper_pearson_interval():
+    lo, hi = share_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.3085, abs=1e-4)
+    lo, hi = share_interval(5, 10)
+    assert lo == pytest.approx(0.1871, abs=1e-4) and hi == pytest.approx(0.8129, abs=1e-4)
+
+
+def test_summary_groups_by_an_axis_with_units_intervals_and_rerun_commands(results):
+    _, out = results
+    df = ftsmc.read_sweep(out)
+    text = summary_text(
+        df, [("rms_e1_post", "<=", 0.005)], ["rms_e1_post", "u_total_variation"], by="d_amp", results=str(out)
+    )
+    assert "controller ftsmc, d_amp in [" in text and "controller pid, d_amp in [" in text
+    assert "rms_e1_post         m " in text and "u_total_variation" in text and "max_abs_e1 " not in text
+    assert "95 % Clopper-Pearson interval [" in text
+    assert f"ftsmc rerun {out} " in text
+    with pytest.raises(ftsmc.UnknownNameError):
+        summary_text(df, [], ["rms_e1_pst"])
+    with pytest.raises(ftsmc.UnknownNameError):
+        summary_text(df, [], None, by="dm_amp")
+
+
+def test_rerun_cli_reproduces_the_row_and_compares_on_the_same_noise(results, tmp_path):
+    _, out = results
+    df = ftsmc.read_sweep(out)
+    row = df[df["controller"] == "ftsmc"].iloc[0]
+    png = tmp_path / "r.png"
+    p = cli("rerun", str(out), str(int(row["index"])), "--compare", "pid", "smc", "--png", str(png))
+    assert p.returncode in (0, 1), p.stderr
+    assert f"{row['rms_e1_post']:.4g}" in p.stdout.splitlines()[0]  # the row's metric, recomputed
+    assert "pid:" in p.stdout and "smc:" in p.stdout and png.stat().st_size > 10_000
+    pid_row = df[(df["point"] == row["point"]) & (df["controller"] == "pid")].iloc[0]
+    assert f"pid: {'completed' if pid_row['status'] == 'completed' else 'diverged'}" in p.stdout
+    assert f"{pid_row['rms_e1_post']:.4g}" in p.stdout.splitlines()[1]  # the same point and noise as pid's row
+    p = cli("rerun", str(out), "x")
+    assert p.returncode == 2 and "index" in p.stderr
+    p = cli("rerun", str(out), "0", "--compare", "pdi")
+    assert p.returncode == 2 and "pid" in p.stderr
+
+
+def test_plot_overlays_compose_on_a_list_of_axes():
+    import matplotlib.pyplot as plt
+
+    a = ftsmc.simulate("nominal", "ftsmc", t_end=0.5)
+    b = ftsmc.simulate("nominal", "pid", t_end=0.5)
+    fig, axes = plt.subplots(2, 2)
+    assert a.plot(ax=list(axes.flat)) is fig
+    b.plot(ax=axes)
+    labels = axes[0, 0].get_legend_handles_labels()[1]
+    assert labels.count("reference") == 1 and "FTSMC" in labels and "PID" in labels
+    assert "FTSMC" in fig._suptitle.get_text() and "PID" in fig._suptitle.get_text()
+    assert "(m/s)" in axes[1, 1].get_ylabel()
+    legend = axes[0, 0].get_legend()
+    assert legend.get_bbox_to_anchor().x0 >= axes[0, 0].get_window_extent().x1 - 1  # outside the data
+    plt.close(fig)
+    with pytest.raises(ftsmc.ParameterError):
+        a.plot(ax=[axes[0, 0]])
+
+
+def test_report_html_holds_the_tables(results, tmp_path):
+    _, out = results
+    html = tmp_path / "report.html"
+    p = cli("report", str(out), "--out", str(html), "--threshold", "rms_e1_post<=0.005")
+    assert p.returncode == 0, p.stderr
+    text = html.read_text()
+    assert "data:image/png;base64," in text and "http://" not in text and "https://" not in text
+    assert "ftsmc rerun" in text and "Clopper" in text and "noisy_mass" in text
+
+
+def _chromium():
+    for name in ("chromium", "chromium-browser"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.mark.skipif(_chromium() is None, reason="chromium is not installed (apt-get install chromium chromium-driver)")
+def test_report_in_a_real_browser(results, tmp_path):
+    from PIL import Image
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common.by import By
+
+    _, out = results
+    html = tmp_path / "report.html"
+    p = cli("report", str(out), "--out", str(html), "--threshold", "rms_e1_post<=0.005")
+    assert p.returncode == 0, p.stderr
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = _chromium()
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1280,800", "--disable-dev-shm-usage"):
+        opts.add_argument(arg)
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL", "performance": "ALL"})
+    driver_path = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+    driver = webdriver.Chrome(options=opts, service=Service(driver_path))
+    try:
+        driver.execute_cdp_cmd(  # the viewport itself is 1280×800, whatever the window's frame takes
+            "Emulation.setDeviceMetricsOverride",
+            {"width": 1280, "height": 800, "deviceScaleFactor": 1, "mobile": False},
+        )
+        driver.get(html.as_uri())
+        assert driver.execute_script("return document.readyState") == "complete"
+        errors = [e for e in driver.get_log("browser") if e["level"] in ("SEVERE", "ERROR")]
+        assert errors == []
+        failed = [e for e in driver.get_log("performance") if "Network.loadingFailed" in e["message"]]
+        assert failed == []
+        requested = driver.execute_script("return performance.getEntriesByType('resource').map(e => e.name)")
+        assert [r for r in requested if not r.startswith(("data:", "file:"))] == []  # nothing from the network
+        imgs = driver.find_elements(By.TAG_NAME, "img")
+        assert imgs
+        for img in imgs:
+            assert driver.execute_script("return arguments[0].complete && arguments[0].naturalWidth", img) > 0
+        df = ftsmc.read_sweep(out)
+        quantile_tables = driver.find_elements(By.CSS_SELECTOR, "table.quantiles")
+        assert [t.get_attribute("data-controller") for t in quantile_tables] == ["ftsmc", "pid"]
+        n_metrics = len(_core.metrics())
+        for t in quantile_tables:
+            assert len(t.find_elements(By.TAG_NAME, "tr")) == 1 + n_metrics
+        worst = driver.find_elements(By.CSS_SELECTOR, "#worst tr")
+        assert len(worst) == 1 + min(10, len(df))
+        assert "ftsmc rerun" in worst[1].text
+        shares = driver.find_elements(By.CSS_SELECTOR, "#shares tr")
+        assert len(shares) == 1 + 2
+        status = driver.find_element(By.ID, "status").text
+        assert f"completed {int((df['status'] == 'completed').sum())}" in status
+        png = driver.get_screenshot_as_png()
+        if os.environ.get("FTSMC_SCREENSHOT"):
+            with open(os.environ["FTSMC_SCREENSHOT"], "wb") as fh:
+                fh.write(png)
+        shot = np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=float)
+        assert shot.shape == (800, 1280)
+        assert shot.std() > 10  # not blank
+    finally:
+        driver.quit()
