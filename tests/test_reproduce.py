@@ -47,8 +47,9 @@ def test_the_report_prints_the_readings_the_runs_used(tmp_path, monkeypatch):
     assert "`accel=model`" in report and "`phi_sdot=model`" in report
     assert "h = 0.005 s" in report and "`docs/model.md`" in report and "MODEL.md" not in report
     assert "With χ = 3," in report
-    # 8 runs of the one variant, and every law on the four paper runs for the family section.
-    assert f"ran {8 + 4 * len(ftsmc.CONTROLLERS)} closed-loop simulations" in report
+    # 8 runs of the one variant, 8 at each of h/2, h/4, h/8 for the convergence table, and every law on the four
+    # paper runs for the family section.
+    assert f"ran {8 + 3 * 8 + 4 * len(ftsmc.CONTROLLERS)} closed-loop simulations" in report
 
 
 def test_figures_are_numbered_as_the_engine_says(tmp_path, runs):
@@ -57,3 +58,27 @@ def test_figures_are_numbered_as_the_engine_says(tmp_path, runs):
         (run, n) for run, pair in ftsmc.simulation.PAPER_FIGURES.items() for n in pair
     }
     assert not hasattr(reproduce, "FIGURES")
+
+
+def test_a_winner_stuck_for_most_of_the_window_is_flagged():
+    assert "stuck 90 % of the window" in reproduce.Comparison(1.0, 2.0, 0.9).evidence()
+    assert reproduce.Comparison(1.0, 2.0, 0.9).winner_stuck
+    assert "stuck" not in reproduce.Comparison(1.0, 2.0, 0.2).evidence()
+
+
+def test_warnings_belong_to_rows_and_the_report_has_the_convergence_table(tmp_path, monkeypatch):
+    variants = [("defaults", "short", {"t_end": 21.0}), ("eta=1/3", "stiff", {"t_end": 21.0, "eta": 1 / 3})]
+    monkeypatch.setattr(reproduce, "VARIANTS", variants)
+    logged = []
+    reproduce.reproduce(str(tmp_path), log=logged.append)  # filterwarnings = error: none may escape
+    report = (tmp_path / "report.md").read_text()
+    assert "| eta=1/3 †1 |" in report and "| defaults |" in report
+    assert "- †1 `eta=1/3`: h = 0.01 s is too large" in report
+    assert [line for line in logged if "warning(s)" in line] == [
+        "1 warning(s) in 1 row(s) (eta=1/3): see report.md, marked †"
+    ]
+    assert "| claim | h = 0.01 s | h/2 = 0.005 s | h/4 = 0.0025 s | h/8 = 0.00125 s | drift h → finest |" in report
+    assert report.count("| Fig. 2: tracking |") == 1
+    assert "Φ = λ + μ·η·s_min^(η−1) = 10 + 1.5·3/5·0.0001^(-0.4) ≈ 45.8 1/s" in report and "≈ 18.4 m/s²" in report
+    html = (tmp_path / "report.html").read_text()
+    assert html.count("data:image/png;base64,") == 12 and "<table>" in html and "†1" in html

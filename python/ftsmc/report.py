@@ -135,6 +135,15 @@ def _default_maps(df: Any, spec: dict[str, Any], thresholds: list[tuple[str, str
     return [[axes[0], axes[1], metric]]
 
 
+def _spec_summary(spec: dict[str, Any]) -> str:
+    axes = []
+    for a in spec.get("axes", []):
+        kind, values = next(((k, v) for k, v in a.items() if k != "name"), ("", ""))
+        axes.append(f"{a['name']} {kind} {values} {column_unit(a['name'])}".rstrip())
+    laws = ", ".join(str(c if isinstance(c, str) else c.get("name", c)) for c in spec.get("controllers", []))
+    return f"controllers {laws}; axes " + "; ".join(axes) if axes else f"controllers {laws}"
+
+
 def report_context(
     results: str,
     thresholds: list[tuple[str, str, float]],
@@ -179,6 +188,8 @@ def report_context(
     return {
         "results": os.path.basename(str(results)),
         "spec_json": json.dumps(spec, indent=2, sort_keys=True),
+        "spec_run": str(spec.get("run", "")),
+        "spec_summary": _spec_summary(spec),
         "runs": len(df),
         "status": {s: int((df["status"] == s).sum()) for s in ("completed", "diverged", "invalid")}
         | {str(k): int(v) for k, v in df["status"].value_counts().items()},

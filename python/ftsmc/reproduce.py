@@ -12,6 +12,7 @@ import csv
 import math
 import os
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from fractions import Fraction
@@ -73,6 +74,13 @@ class Comparison:
 
     ftsmc: float
     pid: float
+    #: Share of the claim's window the winner's cart spent stuck under static friction (NaN when unknown).
+    stuck: float = math.nan
+
+    @property
+    def winner_stuck(self) -> bool:
+        """The winner sat stuck for most of the window: its verdict may hold vacuously."""
+        return bool(self.stuck > STUCK_LIMIT)
 
     @property
     def ratio(self) -> float:
@@ -84,7 +92,11 @@ class Comparison:
         return bool(self.ftsmc < self.pid)
 
     def evidence(self) -> str:
-        return f"FTSMC {format_metric(self.ftsmc)}, PID {format_metric(self.pid)} (ratio {format_metric(self.ratio)})"
+        text = f"FTSMC {format_metric(self.ftsmc)}, PID {format_metric(self.pid)} (ratio {format_metric(self.ratio)})"
+        if self.winner_stuck:
+            winner = "FTSMC" if self.holds else "PID"
+            text += f"; ⚠ {winner}'s cart is stuck {100 * self.stuck:.0f} % of the window, so this holds vacuously"
+        return text
 
     def cell(self) -> str:
         """The number beside the verdict in the sensitivity table: the ratio."""
@@ -135,6 +147,9 @@ class Claim:
         return self.numbers.evidence()
 
 
+#: A claim's winner stuck (static friction holding) for more than this share of the window is flagged.
+STUCK_LIMIT = 0.5
+
 #: The paper's comparison: its FTSMC against its PID (the family has its own section).
 PAPER_CONTROLLERS = ("ftsmc", "pid")
 
@@ -153,7 +168,10 @@ def evaluate_claims(runs: Runs) -> list[Claim]:
         return f"[{p['t_event']:g}, {p['t_end']:g}] s"
 
     def compare(key: str, source: str, statement: str, run: str, metric: str, what: str) -> None:
-        numbers = Comparison(runs[(run, "ftsmc")].metrics[metric], runs[(run, "pid")].metrics[metric])
+        f, p = runs[(run, "ftsmc")].metrics, runs[(run, "pid")].metrics
+        winner = f if f[metric] < p[metric] else p
+        stuck = winner["stuck_share_pre" if metric.endswith("_pre") else "stuck_share_post"]
+        numbers = Comparison(f[metric], p[metric], float(stuck))
         claims.append(Claim(key, source, statement, f"`{run}` run: {what} (`{metric}`) of FTSMC < PID", numbers))
 
     compare(
@@ -208,6 +226,57 @@ def evaluate_claims(runs: Runs) -> list[Claim]:
         "total variation Σ|Δu|",
     )
     return claims
+
+
+#: The step-convergence table runs every claim at h / k for each k.
+STEP_DIVISORS = (1, 2, 4, 8)
+
+
+def _convergence(steps: list[tuple[int, Runs]]) -> list[str]:
+    """The step-convergence table: each claim's metric at h, h/2, h/4, h/8, its drift and its verdict at each step.
+
+    The noise is held per ``noise_period``, so every step sees the same realisation."""
+    h0 = steps[0][1][("nominal", "ftsmc")].params["h"]
+    claims = [(k, {c.key: c for c in evaluate_claims(runs)}) for k, runs in steps]
+    heads = [f"h/{k} = {h0 / k:g} s" if k > 1 else f"h = {h0:g} s" for k, _ in steps]
+    lines = [
+        "## Step convergence of each claim",
+        "",
+        "Each claim at the step and at its halvings. Comparisons show FTSMC / PID; Theorem 1 shows when σ stays in its",
+        "band. The noise is held per `noise_period`, so every step sees the same realisation. Drift: the FTSMC's value",
+        "at h against the finest step's.",
+        "",
+        "| claim | " + " | ".join(heads) + " | drift h → finest |",
+        "|---|" + "---|" * (len(heads) + 1),
+    ]
+    only_at_h = []
+    for key, first in claims[0][1].items():
+        cells = []
+        for _, by_key in claims:
+            c = by_key[key]
+            n = c.numbers
+            value = f"{format_metric(n.ftsmc)} / {format_metric(n.pid)}" if isinstance(n, Comparison) else n.cell()
+            cells.append(f"{'✓' if c.holds else '✗'} {value}")
+        finest = claims[-1][1][key].numbers
+        coarse = first.numbers
+        if isinstance(coarse, Comparison) and isinstance(finest, Comparison):
+            drift = f"{100 * (coarse.ftsmc - finest.ftsmc) / finest.ftsmc:+.0f} %" if finest.ftsmc else "–"
+        elif isinstance(coarse, FiniteTime) and isinstance(finest, FiniteTime):
+            drift = f"{coarse.settle - finest.settle:+.3g} s"
+        else:  # pragma: no cover - a claim keeps its kind across steps
+            drift = "–"
+        if first.holds != claims[-1][1][key].holds:
+            only_at_h.append(f"{first.source} ({key})")
+        lines.append(f"| {first.source}: {key} | " + " | ".join(cells) + f" | {drift} |")
+    lines += [
+        "",
+        (
+            f"Verdicts that hold or fail only at the paper's step (they flip by h/{steps[-1][0]}): {', '.join(only_at_h)}."
+            if only_at_h
+            else f"No verdict changes between h and h/{steps[-1][0]}."
+        ),
+    ]
+    return lines
 
 
 def _write_metrics(path: str, rows: list[tuple[str, Runs]]) -> None:
@@ -281,13 +350,25 @@ def _readings(p: dict[str, Any]) -> list[str]:
 
 
 def _disturbance_chi(p: dict[str, Any]) -> list[str]:
-    """Eq. 9's requirement from the disturbance alone, with Φ at its least (λ), from the run's parameters."""
+    """Eq. 9's requirement from the disturbance alone, at Φ's least (λ) and at its clamp, from the run's parameters."""
     a = p["d_amp"] / p["m_hat"]  # the disturbance's acceleration on the nominal mass
-    need = (p["c1"] + p["c2"] * p["lam"]) * a + p["c2"] * a * p["d_omega"]
+    phi_clamp = p["lam"] + p["mu"] * p["eta"] * p["s_min"] ** (p["eta"] - 1)
+
+    def need(phi: float) -> float:
+        return (p["c1"] + p["c2"] * phi) * a + p["c2"] * a * p["d_omega"]
+
     return [
-        f"Coulomb friction; after {p['d_on']:g} s the {p['d_amp']:g} N disturbance alone asks for "
-        f"χ ≥ (c1 + c2·Φ)·A_d/m̂ + c2·(A_d/m̂)·ω_d with Φ ≥ λ:",
-        f"({p['c1']:g} + {p['c2']:g}·{p['lam']:g})·{a:.3g} + {p['c2']:g}·{a:.3g}·{p['d_omega']:.3g} ≈ {need:.3g} or more.",
+        f"Coulomb friction. After {p['d_on']:g} s the disturbance d = A_d·sin(ω_d·t) alone asks for",
+        "χ ≥ (c1 + c2·Φ)·A_d/m̂ + c2·(A_d/m̂)·ω_d: d enters the acceleration as d/m̂, and ḋ as (A_d/m̂)·ω_d.",
+        f"Here c2 = {p['c2']:g} s (the weight of e2 in s, eq. 6), A_d/m̂ = {p['d_amp']:g} N / {p['m_hat']:.4g} kg "
+        f"= {a:.3g} m/s², ω_d = {p['d_omega']:.3g} rad/s.",
+        "Φ = λ + μ·η·|s|^(η−1) is the gain eq. 8 puts on ṡ; it is least, λ, for large |s| and grows as |s| shrinks,",
+        "until the clamp |s| ≥ s_min holds it.",
+        f"With Φ at its least, λ = {p['lam']:g} 1/s: ({p['c1']:g} + {p['c2']:g}·{p['lam']:g})·{a:.3g} + "
+        f"{p['c2']:g}·{a:.3g}·{p['d_omega']:.3g} ≈ {need(p['lam']):.3g} m/s².",
+        f"At the clamp, where a sliding run spends its time, Φ = λ + μ·η·s_min^(η−1) = {p['lam']:g} + "
+        f"{p['mu']:g}·{_fraction(p['eta'])}·{p['s_min']:g}^({p['eta'] - 1:.3g}) ≈ {phi_clamp:.3g} 1/s, and the requirement is "
+        f"≈ {need(phi_clamp):.3g} m/s², against χ = {p['chi']:g}.",
     ]
 
 
@@ -315,12 +396,31 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     """Run the paper's runs and the sensitivity study; write figures, ``metrics.csv`` and ``report.md`` into ``out``."""
     start = time.perf_counter()
     os.makedirs(out, exist_ok=True)
-    study = [(label, why, run_all(ov, seed)) for label, why, ov in VARIANTS]
+    warned: dict[str, list[str]] = {}
+
+    def caught(label: str, fn: Callable[[], Any]) -> Any:
+        with warnings.catch_warnings(record=True) as got:
+            warnings.simplefilter("always")
+            value = fn()
+        messages = list(dict.fromkeys(str(w.message) for w in got))
+        if messages:
+            warned.setdefault(label, []).extend(messages)
+        return value
+
+    study = [(label, why, caught(label, lambda ov=ov: run_all(ov, seed))) for label, why, ov in VARIANTS]
     base = study[0][2]
+    h0 = base[("nominal", "ftsmc")].params["h"]
+    base_overrides = VARIANTS[0][2]
+    steps = [
+        (k, caught(f"h/{k}" if k > 1 else "defaults", lambda k=k: run_all({**base_overrides, "h": h0 / k}, seed)))
+        if k > 1
+        else (1, base)
+        for k in STEP_DIVISORS
+    ]
     verdicts = {label: evaluate_claims(runs) for label, _, runs in study}
     figures = _figures(base, out)
     chi = chi_requirement(base[("nominal", "ftsmc")])
-    family, family_figures = _family(seed, out)
+    family, family_figures = caught("family", lambda: _family(seed, out))
     _write_metrics(os.path.join(out, "metrics.csv"), [(label, runs) for label, _, runs in study] + [("family", family)])
     elapsed = time.perf_counter() - start
 
@@ -352,9 +452,16 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
         "| variant | change | " + " | ".join(f"{c.source}: {c.key}" for c in verdicts["defaults"]) + " |",
         "|---|---|" + "---|" * len(verdicts["defaults"]),
     ]
+    marks = {label: f" †{i}" for i, label in enumerate(warned, start=1)}
     for label, why, _ in study:
         cells = [f"{'✓' if c.holds else '✗'} {c.numbers.cell()}" for c in verdicts[label]]
-        lines.append(f"| {label} | {why} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label}{marks.get(label, '')} | {why} | " + " | ".join(cells) + " |")
+    if warned:
+        lines += ["", "Warnings raised while running a row (†):", ""]
+        for label, messages in warned.items():
+            for m in messages:
+                lines.append(f"- †{marks[label].strip('† ')} `{label}`: {m}")
+    lines += ["", *_convergence(steps)]
     keys = [c.key for c in verdicts["defaults"]]
     holds = {(label, c.key): c.holds for label, claims in verdicts.items() for c in claims}
     stable = [k for k in keys if len({holds[(label, k)] for label, _, _ in study}) == 1]
@@ -365,7 +472,7 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
         "",
         "## Theorem 1's assumption along the nominal run (eq. 9)",
         "",
-        f"With χ = {chi.chi:g}, eq. 9's requirement |(c1 + c2Φ)(Δf + d) + c2(Δḟ + ḋ)| reaches {format_metric(chi.max_required)};",
+        f"With χ = {chi.chi:g}, eq. 9's requirement |(c1 + c2Φ)(Δf + d) + c2(Δḟ + ḋ)| reaches {format_metric(chi.max_required)} m/s²;",
         f"it is first violated at t = {format_metric(chi.first_violation)} s and violated on {100 * chi.violated_fraction:.1f} % of the samples.",
         "Friction switches make Δḟ a spike of order jump/h, so no finite χ satisfies eq. 9 at every instant of a run with",
         *_disturbance_chi(prm),
@@ -403,7 +510,8 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     lines += [
         "## How this was made",
         "",
-        f"`ftsmc reproduce --out {out}` ran {runs_per_variant * len(VARIANTS) + len(family)} closed-loop simulations and "
+        f"`ftsmc reproduce --out {out}` ran {runs_per_variant * (len(VARIANTS) + len(STEP_DIVISORS) - 1) + len(family)} "
+        "closed-loop simulations and "
         f"drew {len(figures) + len(family_figures)} figures in {elapsed:.1f} s.",
         "Metrics are accumulated during each run on the output grid t_n = n·h (trapezoidal integrals; e1 is the true error).",
         "",
@@ -421,4 +529,7 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     )
     for c in verdicts["defaults"]:
         log(f"  {c.source:>9}  {c.statement}: {'holds' if c.holds else 'does not hold'} ({c.evidence})")
+    if warned:
+        n = sum(len(m) for m in warned.values())
+        log(f"{n} warning(s) in {len(warned)} row(s) ({', '.join(warned)}): see report.md, marked †")
     return {"claims": verdicts, "elapsed": elapsed, "figures": [n for _, n, _ in figures]}
