@@ -1,6 +1,7 @@
 """`ftsmc reproduce`: claims carry their numbers as data, and the report prints the values the runs used."""
 
 import math
+import re
 
 import pytest
 
@@ -78,7 +79,8 @@ def test_warnings_belong_to_rows_and_the_report_has_the_convergence_table(tmp_pa
         "1 warning(s) in 1 row(s) (eta=1/3): see report.md, marked †"
     ]
     assert "| claim | h = 0.01 s | h/2 = 0.005 s | h/4 = 0.0025 s | h/8 = 0.00125 s | drift h → finest |" in report
-    assert report.count("| Fig. 2: tracking |") == 1
+    rows = re.findall(r"^\| Fig\. 2: tracking \| (.*) \| ([+-]\d+ %) \|$", report, re.M)
+    assert len(rows) == 1 and len(rows[0][0].split(" | ")) == 4  # one verdict and value per step, and the drift
     assert "Φ = λ + μ·η·s_min^(η−1) = 10 + 1.5·3/5·0.0001^(-0.4) ≈ 45.8 1/s" in report and "≈ 18.4 m/s²" in report
     html = (tmp_path / "report.html").read_text()
     assert html.count("data:image/png;base64,") == 12 and "<table>" in html and "†1" in html
