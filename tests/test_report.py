@@ -223,3 +223,24 @@ def test_report_in_a_real_browser(results, tmp_path):
         assert shot.std() > 10  # not blank
     finally:
         driver.quit()
+
+
+def test_report_warns_of_rows_beyond_rk3s_stability_limit(tmp_path):
+    from ftsmc.report import report_context
+
+    spec = {
+        "run": "nominal",
+        "controllers": ["ftsmc", "pid"],
+        "samples": 3,
+        "set": {"t_end": 0.5, "eta": 1 / 3},  # the FTSMC's fastest rate puts h·rate at 2.62 > 2.5
+        "axes": [{"name": "m_c", "uniform": [0.8, 1.0]}, {"name": "mu_s", "uniform": [0.1, 0.3]}],
+    }
+    out = tmp_path / "stiff.parquet"
+    ftsmc.sweep(spec, out=out, threads=1, progress=False)
+    ctx = report_context(str(out), [])
+    assert ctx["stiff_runs"] == 3 and [w["controller"] for w in ctx["step_warnings"]] == ["ftsmc"]
+    assert ctx["step_warnings"][0]["max_ratio"] > _core.RK3_STABILITY_LIMIT
+    html = tmp_path / "r.html"
+    p = cli("report", str(out), "--out", str(html))
+    assert p.returncode == 0, p.stderr
+    assert 'class="warn" id="step-warnings">3 runs have h·rate above' in html.read_text()
