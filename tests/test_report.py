@@ -244,3 +244,33 @@ def test_report_warns_of_rows_beyond_rk3s_stability_limit(tmp_path):
     p = cli("report", str(out), "--out", str(html))
     assert p.returncode == 0, p.stderr
     assert 'class="warn" id="step-warnings">3 runs have h·rate above' in html.read_text()
+
+
+def test_a_share_map_draws_its_50_percent_contour():
+    import matplotlib.pyplot as plt
+    from matplotlib.contour import ContourSet
+
+    df = _split_frame()
+    df["rms_e1_post"] = np.where(df["d_amp"] < 5, 0.001, 0.02)  # passes below 5 N, fails above
+    fig = map_figure(df, "m_c", "d_amp", "rms_e1_post", thresholds=[("rms_e1_post", "<=", 0.005)])
+    share_axes = [a for a in fig.axes if a.get_title().endswith("share")]
+    for ax in share_axes:
+        contours = [c for c in ax.collections if isinstance(c, ContourSet)]
+        assert len(contours) == 1 and list(contours[0].levels) == [0.5]
+    plt.close(fig)
+
+
+def test_paper_figures_keep_their_legends_off_the_data():
+    import matplotlib.pyplot as plt
+
+    from ftsmc.plotting import paper_figure
+
+    runs = [ftsmc.simulate("experiment", c, t_end=0.5) for c in ("ftsmc", "pid")]
+    for which in ("states", "control"):
+        fig = paper_figure(runs, which, 9, "test")
+        fig.canvas.draw()
+        for ax in fig.axes:
+            legend = ax.get_legend()
+            assert legend is not None
+            assert legend.get_window_extent().x0 >= ax.get_window_extent().x1  # right of the axes, outside them
+        plt.close(fig)

@@ -9,6 +9,7 @@ formatted only when the report is written.
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import os
 import time
@@ -407,14 +408,15 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
             warned.setdefault(label, []).extend(messages)
         return value
 
-    study = [(label, why, caught(label, lambda ov=ov: run_all(ov, seed))) for label, why, ov in VARIANTS]
+    study: list[tuple[str, str, Runs]] = [
+        (label, why, caught(label, functools.partial(run_all, ov, seed))) for label, why, ov in VARIANTS
+    ]
     base = study[0][2]
     h0 = base[("nominal", "ftsmc")].params["h"]
     base_overrides = VARIANTS[0][2]
-    steps = [
-        (k, caught(f"h/{k}" if k > 1 else "defaults", lambda k=k: run_all({**base_overrides, "h": h0 / k}, seed)))
-        if k > 1
-        else (1, base)
+    # The convergence table's runs: the defaults at h / k (the noise is held per noise_period: one realisation).
+    steps: list[tuple[int, Runs]] = [
+        (k, caught(f"h/{k}", functools.partial(run_all, {**base_overrides, "h": h0 / k}, seed))) if k > 1 else (1, base)
         for k in STEP_DIVISORS
     ]
     verdicts = {label: evaluate_claims(runs) for label, _, runs in study}

@@ -233,7 +233,7 @@ def summary_text(
                 f"95 % Clopper-Pearson interval [{s['low']:.4f}, {s['high']:.4f}])"
             )
     if worst > 0 and len(df):
-        how, rows = worst_rows(df, thresholds, (metrics or [None])[0], worst)
+        how, rows = worst_rows(df, thresholds, metrics[0] if metrics else None, worst)
         lines += ["", f"worst {len(rows)} rows ({how}):"]
         for _, row in rows.iterrows():
             name = thresholds[0][0] if thresholds else (metrics or ["rms_e1_post"])[0]
