@@ -274,3 +274,12 @@ def test_paper_figures_keep_their_legends_off_the_data():
             assert legend is not None
             assert legend.get_window_extent().x0 >= ax.get_window_extent().x1  # right of the axes, outside them
         plt.close(fig)
+
+
+def test_markdown_tables_keep_bars_inside_cells_and_lists(tmp_path):
+    from ftsmc.report import markdown_to_html
+
+    html = markdown_to_html("| a | b |\n|---|---|\n| Σ|Δu| of `u` | **yes** |\n\n- one\n- two\n", str(tmp_path))
+    assert "---" not in html and html.count("<tr>") == 2
+    assert "<tr><td>Σ|Δu| of <code>u</code></td><td><strong>yes</strong></td></tr>" in html
+    assert "<ul><li>one</li><li>two</li></ul>" in html

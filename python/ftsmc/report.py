@@ -241,15 +241,18 @@ def markdown_to_html(text: str, folder: str) -> str:
     out: list[str] = []
     para: list[str] = []
     table: list[list[str]] = []
+    items: list[str] = []
 
     def flush() -> None:
+        if items:
+            out.append("<ul>" + "".join(f"<li>{_inline(i)}</li>" for i in items) + "</ul>")
+            items.clear()
         if para:
             out.append("<p>" + " ".join(_inline(p) for p in para) + "</p>")
             para.clear()
         if table:
-            rows = [r for r in table if not all(re.fullmatch(r":?-+:?", c.strip()) for c in r)]
             out.append("<table>")
-            for i, r in enumerate(rows):
+            for i, r in enumerate(table):
                 tag = "th" if i == 0 else "td"
                 out.append("<tr>" + "".join(f"<{tag}>{_inline(c.strip())}</{tag}>" for c in r) + "</tr>")
             out.append("</table>")
@@ -267,14 +270,21 @@ def markdown_to_html(text: str, folder: str) -> str:
             alt, name = image.groups()
             data = _png_data(os.path.join(folder, name))
             out.append(f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}"></figure>')
+        elif re.fullmatch(r"\|[\s:|-]*-[\s:|-]*", line.strip()):
+            continue  # a table's header separator, |---|---|
         elif line.startswith("|"):
             if para:
                 flush()
-            table.append(line.strip().strip("|").split("|"))
+            # Cells are split on " | ": a bare | inside a cell (Σ|Δu|, |σ|) is text, not a border.
+            table.append(line.strip().removeprefix("|").removesuffix("|").strip().split(" | "))
         elif not line.strip():
             flush()
+        elif line.startswith("- "):
+            if para or table:
+                flush()
+            items.append(line[2:])
         else:
-            if table:
+            if table or items:
                 flush()
             para.append(line)
     flush()
