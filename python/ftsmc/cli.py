@@ -153,7 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
     sm = sub.add_parser(
         "summarize",
         help="quantiles of a sweep's metrics per controller; threshold shares; failure maps",
-        description="Print each metric's quantiles (5, 25, 50, 75, 95 %) per controller, and the share of completed runs meeting each --threshold.",
+        description="Print each metric's quantiles (5, 25, 50, 75, 95 %) with its unit per controller (and per level of --by), "
+        "the share of completed runs meeting each --threshold with its exact (Clopper-Pearson) 95 % interval, and the "
+        "worst rows with the command that reruns each.",
         epilog=_summarize_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -169,7 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--map",
         nargs=3,
         metavar=("X", "Y", "METRIC"),
-        help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG",
+        help="draw METRIC's median over axes X, Y binned (run count per cell) as a PNG; with a --threshold on METRIC, "
+        "the share meeting it too, on the fixed scale 0-1",
     )
     sm.add_argument("--png", default="map.png", help="file for --map (default map.png)")
     sm.add_argument("--by", default=None, metavar="AXIS", help="also group by this axis (its levels, or 8 bins)")
