@@ -157,6 +157,14 @@ def test_report_html_holds_the_tables(results, tmp_path):
     text = html.read_text()
     assert "data:image/png;base64," in text and "http://" not in text and "https://" not in text
     assert "ftsmc rerun" in text and "Clopper" in text and "noisy_mass" in text
+    from ftsmc.report import report_context
+
+    stuck = report_context(str(out), [])["stuck"]
+    df = ftsmc.read_sweep(out)
+    for r in stuck:
+        g = df[df["controller"] == r["controller"]]
+        assert r["k"] == int((g["stuck_share_post"] > 0.5).sum()) and r["n"] == len(g)
+    assert text.count('<tr><td class="l">ftsmc</td>') >= 2 and 'id="stuck"' in text
 
 
 def _chromium():

@@ -21,10 +21,14 @@ from ftsmc.summarize import (
     failure_map,
     read_rows,
     rerun_command,
+    share_interval,
     summary_data,
     with_unit,
     worst_rows,
 )
+
+#: A run whose cart is stuck (static friction holding) for more of the post-event window than this is counted.
+STUCK_LIMIT = 0.5
 
 
 def spec_of(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -185,7 +189,28 @@ def report_context(
         {"controller": str(c), "count": len(g), "max_ratio": float(g["step_ratio"].max())}
         for c, g in stiff.groupby("controller", sort=False)
     ]
+    stuck = []
+    for c, g in df.groupby("controller", sort=False):
+        share = g["stuck_share_post"].to_numpy(dtype=float)
+        k, n = int(np.sum(share > STUCK_LIMIT)), len(g)
+        lo, hi = share_interval(k, n)
+        err = g["err_est_max"].to_numpy(dtype=float)
+        err = err[np.isfinite(err)]
+        stuck.append(
+            {
+                "controller": str(c),
+                "k": k,
+                "n": n,
+                "share": k / n if n else math.nan,
+                "low": lo,
+                "high": hi,
+                "err_q95": float(np.quantile(err, 0.95)) if err.size else math.nan,
+            }
+        )
     return {
+        "stuck": stuck,
+        "stuck_limit": STUCK_LIMIT,
+        "err_unit": column_unit("err_est_max"),
         "results": os.path.basename(str(results)),
         "spec_json": json.dumps(spec, indent=2, sort_keys=True),
         "spec_run": str(spec.get("run", "")),
