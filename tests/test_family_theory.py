@@ -98,13 +98,13 @@ def test_smc_boundary_layer_bounds(k, phi, lam, amp):
 @given(k=st.floats(6.0, 15.0), beta=st.floats(5.0, 30.0), amp=st.floats(0.5, 4.0), x1_0=st.floats(0.02, 0.08))
 def test_ntsmc_reaches_s_0_in_finite_time_then_e1_converges_in_the_sliding_time(k, beta, amp, x1_0):
     rho, h = 5 / 3, 0.0025
-    r = exact("ntsmc", amp, ntsmc_k=k, ntsmc_phi=0.0, ntsmc_beta=beta, ntsmc_rho=rho, x1_0=x1_0, h=h)
-    i = reaching_index(r.s)
-    assert r.t[i] < 1.0, "s reaches 0 in finite time (Feng et al. give no bound)"
+    r = exact("ntsmc", amp, ntsmc_k=k, ntsmc_phi=0.0, ntsmc_beta=beta, ntsmc_rho=rho, x1_0=x1_0, h=h, t_end=8.0)
+    i = reaching_index(r.s)  # s reaches 0 within the run (Feng et al. give no bound on when)
     # On s = 0, ė1 = −β^(1/ρ)·sig(e1, 1/ρ): e1 reaches 0 within ρ/(ρ−1)·β^(−1/ρ)·|e1(t_r)|^(1−1/ρ);
     # then the discrete sliding keeps it in a band of order h^ρ (measured below: 1.2e-4 m at h = 2.5 ms).
     t_conv = r.t[i] + rho / (rho - 1) * beta ** (-1 / rho) * abs(r.e1[i]) ** (1 - 1 / rho) + 2 * h
     band = 20 * (k + amp / M) * h**rho
+    assert t_conv < r.t[-1] - 1.0, "the sliding phase is inside the run"
     assert np.abs(r.e1[r.t >= t_conv]).max() <= band
 
 

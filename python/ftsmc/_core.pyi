@@ -11,6 +11,7 @@ __all__ = [
     "t_s",
     "sigma_band",
     "s_band",
+    "moreno_osorio_k2",
     "resolve_params",
     "noise_samples",
     "vocabulary",
