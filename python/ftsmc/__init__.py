@@ -34,6 +34,7 @@ from ftsmc.simulation import (
 )
 from ftsmc.sweeps import SweepSpec, read_sweep, rerun, sweep
 from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
+from ftsmc.tuning import TuneResult, TuneSpec, tune
 
 __all__ = [
     "CONTROLLERS",
@@ -47,6 +48,8 @@ __all__ = [
     "SimulationResult",
     "SpecSyntaxError",
     "SweepSpec",
+    "TuneResult",
+    "TuneSpec",
     "UnknownNameError",
     "UnreadableFileError",
     "WrongTypeError",
@@ -65,4 +68,5 @@ __all__ = [
     "sweep",
     "t_s",
     "t_sigma",
+    "tune",
 ]

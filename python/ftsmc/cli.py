@@ -172,13 +172,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw METRIC's median over axes X, Y (the share meeting the first --threshold if given) as a PNG",
     )
     sm.add_argument("--png", default="map.png", help="file for --map (default map.png)")
+    # --- tune (issue 13): a self-contained block ---
+    tu = sub.add_parser(
+        "tune",
+        help="tune a law's gains to meet a spec under uncertainty, and certify them",
+        description="Tune the gains in SPEC (TOML; see the README, 'Tuning', and examples/tune/) with Optuna (CMA-ES, or "
+        "NSGA-II for two objectives), each batch of candidates one sweep on common scenarios; certify the winner on "
+        "fresh scenarios. The study lives in DIR/study.db: the same command continues a killed or interrupted run.",
+    )
+    tu.add_argument("spec", help="the tuning spec (TOML)")
+    tu.add_argument("--out", required=True, help="folder for study.db, best.toml, trials.parquet, report.md, PNGs")
+    tu.add_argument("--trials", type=int, default=None, help="trials (default: the spec's budget.trials)")
+    tu.add_argument("--threads", type=int, default=None, help="engine threads (default: every core)")
+    tu.add_argument(
+        "--certify", type=int, default=None, help="fresh runs of the certificate (default from epsilon, delta)"
+    )
+    tu.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ftsmc``; returns the exit status (2 for bad input)."""
     args = build_parser().parse_args(argv)
-    if args.command in ("reproduce", "summarize"):
+    if args.command in ("reproduce", "summarize", "tune"):
         _choose_backend()
     try:
         if args.command == "simulate":
@@ -193,6 +209,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             reproduce(args.out, seed=_seed(args.seed))
         elif args.command == "sweep":
             return _sweep(args)
+        elif args.command == "tune":
+            return _tune(args, argv)
         elif args.command == "summarize":
             from ftsmc.summarize import failure_map, parse_threshold, read_rows, summary_text
 
@@ -251,6 +269,32 @@ def _sweep(args: argparse.Namespace) -> int:
             client.close()
     took = time.perf_counter() - started
     print(f"{spec.n_runs} runs in {took:.1f} s ({spec.n_runs / took:,.0f} runs/s); wrote {args.out}")
+    return 0
+
+
+def _tune(args: argparse.Namespace, argv: Sequence[str] | None) -> int:
+    """``ftsmc tune``: Ctrl-C stops between batches, resumably (exit 130)."""
+    from ftsmc.tuning import tune
+
+    command = "ftsmc " + " ".join(sys.argv[1:] if argv is None else argv)
+    try:
+        res = tune(
+            args.spec,
+            out=args.out,
+            trials=args.trials,
+            threads=args.threads,
+            progress=False if args.no_progress else None,
+            certify_n=args.certify,
+            command=command,
+        )
+    except KeyboardInterrupt:
+        print("ftsmc: interrupted; run the same command again to resume", file=sys.stderr)
+        return 130
+    t = res.timing
+    print(f"best: {res.best}")
+    if res.certificate is not None:
+        print(f"certificate: {res.certificate.best.statement()}")
+    print(f"study {t.total:.1f} s (engine {t.engine:.1f} s, overhead {t.overhead:.1f} s); wrote {res.out}")
     return 0
 
 

@@ -400,6 +400,9 @@ def reproduce(out: str, seed: int = 0, log: Callable[[str], None] = print) -> di
     ]
     for run, name in family_figures:
         lines += [f"### Every law: {run} run", "", f"![every law, {run} run]({name})", ""]
+    from ftsmc.tuning import claims_section  # issue 13: the committed tuned gains of examples/tune, certified
+
+    lines += claims_section()
     lines += [
         "## How this was made",
         "",

@@ -1,0 +1,214 @@
+"""ftsmc tune (issue 13): specs and refusals, CRN, a toy optimum, resume after SIGKILL, the certificate."""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import ftsmc
+from ftsmc import tuning as T
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "tune"
+
+
+def toy_spec(**budget):
+    """PID on the nominal run (no noise) with ki = 0: TV(u) is about 0.05 (kp + kd), so TV(u) <= 0.01 holds in every run
+    near the corner kp = kd = 0 (the known optimum, share 1; u is identically 0 there) and in none at the defaults."""
+    return {
+        "law": "pid",
+        "seed": 3,
+        "fixed": {"ki": 0.0},
+        "gains": {"kp": {"bounds": [0.0, 10.0]}, "kd": {"bounds": [0.0, 1.0]}},
+        "uncertainty": {
+            "run": "nominal",
+            "set": {"t_end": 4.0, "t_event": 2.0, "h": 0.02, "control_period": 0.02},
+            "axes": [{"name": "m_c", "uniform": [0.6, 1.1]}],
+        },
+        "objective": {"metric": "u_total_variation", "le": 0.01},
+        "budget": {"trials": 48, "scenarios": 16, "batch": 8, **budget},
+    }
+
+
+def test_the_toy_optimum_is_found(tmp_path):
+    res = ftsmc.tune(toy_spec(), out=tmp_path, certify_n=200, progress=False)
+    assert res.trials["share"].max() == 1.0
+    assert res.certificate.best.k == 200  # every fresh run passes with the tuned gains
+    assert res.certificate.start.k == 0
+    assert res.best["law"] == "pid" and res.best["set"]["ki"] == 0.0
+    assert (tmp_path / "best.toml").exists() and (tmp_path / "report.md").exists()
+    assert (tmp_path / "convergence.png").exists() and (tmp_path / "trials.parquet").exists()
+    # best.toml is an instance usable as is in a sweep and in simulate
+    best = T.read_best_toml(tmp_path / "best.toml")
+    df = ftsmc.sweep({"run": "nominal", "controllers": [best], "set": {"t_end": 4.0}})
+    assert list(df["controller"]) == [best["name"]]
+    assert ftsmc.simulate("nominal", best["law"], t_end=4.0, **best["set"]).metrics["u_total_variation"] <= 0.01
+
+
+def test_identical_candidates_get_identical_scores():
+    spec = T.TuneSpec.from_toml(EXAMPLES / "ftsmc.toml")
+    gains = spec.instance("x", {"chi": 7.0, "c1": 3.0})["set"]
+    res = T.evaluate(spec, {"a": gains, "b": dict(gains), "c": spec.start()}, 40, spec.seed, None)
+    assert res["a"]["objective"] == res["b"]["objective"]
+    assert res["a"]["median_u_l2"] == res["b"]["median_u_l2"]
+    assert res["a"]["median_u_l2"] != res["c"]["median_u_l2"]
+
+
+def test_the_certificate_is_scipys_clopper_pearson():
+    from scipy.stats import binomtest
+
+    assert T.n_certificate() == 18445
+    spec = T.TuneSpec(toy_spec())
+    c = T.certify(spec, {"z": {"ki": 0.0, "kp": 0.5, "kd": 0.0}}, 300, spec.cert_seed, None)["z"]
+    ci = binomtest(c.k, c.n).proportion_ci(method="exact")
+    assert (c.low, c.high) == (ci.low, ci.high)
+    assert c.statement().startswith(f"with 95 % confidence, P(spec met) ≥ {ci.low:.4f}")
+
+
+def bad(**change):
+    spec = toy_spec()
+    for key, value in change.items():
+        spec[key] = value
+    return spec
+
+
+@pytest.mark.parametrize(
+    "spec, cls, words",
+    [
+        (bad(gains={"kp": {"bounds": [10.0, 1.0]}}), ftsmc.OutOfRangeError, "reversed"),
+        (bad(gains={"kpp": {"bounds": [0.0, 1.0]}}), ftsmc.UnknownNameError, "did you mean `kp`"),
+        (bad(gains={"chi": {"bounds": [0.0, 1.0]}}), ftsmc.InvalidSpecError, "not a gain of this law"),
+        (bad(gains={"kp": {"bounds": [0.0, 1.0], "scale": "log"}}), ftsmc.OutOfRangeError, "includes 0"),
+        (bad(objective={"metric": "max_abs_e1_pots", "le": 1e-3}), ftsmc.UnknownNameError, "max_abs_e1_post"),
+        (bad(gains={"kp": {"bounds": [0.0, 1.0], "scale": "cubic"}}), ftsmc.UnknownNameError, "scale"),
+        (bad(law="lqr"), ftsmc.UnknownNameError, "law"),
+    ],
+)
+def test_bad_specs_are_refused(spec, cls, words):
+    with pytest.raises(cls, match=words):
+        T.TuneSpec(spec)
+
+
+def test_a_syntax_error_gives_line_and_column(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('law = "pid"\nseed = = 3\n')
+    with pytest.raises(ftsmc.SpecSyntaxError) as e:
+        T.TuneSpec.from_toml(p)
+    assert e.value.line == 2 and e.value.col is not None
+
+
+def test_another_spec_in_the_same_folder_is_refused(tmp_path):
+    ftsmc.tune(toy_spec(trials=8), out=tmp_path, certify_n=0, progress=False)
+    other = toy_spec(trials=8)
+    other["seed"] = 4
+    with pytest.raises(ftsmc.ParameterError, match="another tuning spec"):
+        ftsmc.tune(other, out=tmp_path, certify_n=0, progress=False)
+
+
+def test_a_small_budget_run_of_an_example_is_deterministic(tmp_path):
+    spec = T.TuneSpec.from_toml(EXAMPLES / "ftsmc.toml").spec
+    spec = {**spec, "budget": {"trials": 8, "scenarios": 24, "batch": 4}}
+    a = ftsmc.tune(spec, out=tmp_path / "a", certify_n=0, progress=False)
+    b = ftsmc.tune(spec, out=tmp_path / "b", certify_n=0, progress=False)
+    assert a.trials.equals(b.trials)
+    assert a.best == b.best
+
+
+SCRIPT = """
+import sys, json
+import ftsmc
+spec = json.loads(sys.argv[1])
+ftsmc.tune(spec, out=sys.argv[2], certify_n=0, progress=False)
+"""
+
+
+def test_resume_after_sigkill_loses_and_duplicates_no_trial(tmp_path):
+    import json
+
+    import optuna
+
+    spec = toy_spec(trials=40, batch=4, scenarios=24)
+    args = [sys.executable, "-c", SCRIPT, json.dumps(spec), str(tmp_path)]
+    db = f"sqlite:///{tmp_path / 'study.db'}"
+
+    def complete():
+        try:
+            s = optuna.load_study(study_name="ftsmc-tune", storage=db)
+        except Exception:  # noqa: BLE001 - not created yet
+            return 0
+        return len(s.get_trials(states=(optuna.trial.TrialState.COMPLETE,)))
+
+    with subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) as p:
+        deadline = time.monotonic() + 60
+        while complete() < 8 and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.05)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+    assert p.returncode == -signal.SIGKILL
+    killed_at = complete()
+    assert 8 <= killed_at < 40
+    done = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    trials = optuna.load_study(study_name="ftsmc-tune", storage=db).get_trials()
+    assert [t.number for t in trials] == list(range(len(trials)))
+    assert {t.state for t in trials} == {optuna.trial.TrialState.COMPLETE}
+    assert len(trials) == 40
+    import pandas as pd
+
+    df = pd.read_parquet(tmp_path / "trials.parquet")
+    assert sorted(df["number"]) == list(range(40)) and not math.isnan(df["share"].sum())
+
+
+def test_the_cli_tunes_and_reports(tmp_path):
+    import json
+
+    spec = toy_spec(trials=8, batch=4)
+    lines = [
+        'law = "pid"',
+        "seed = 3",
+        "[fixed]",
+        "ki = 0.0",
+        "[gains]",
+        "kp = { bounds = [0.0, 10.0] }",
+        "kd = { bounds = [0.0, 1.0] }",
+        "[uncertainty]",
+        'run = "nominal"',
+        "set = " + json.dumps(spec["uncertainty"]["set"]).replace(":", " =").replace('"', ""),
+        'axes = [{ name = "m_c", uniform = [0.6, 1.1] }]',
+        "[objective]",
+        'metric = "u_total_variation"',
+        "le = 0.01",
+        "[budget]",
+        "trials = 8",
+        "scenarios = 16",
+        "batch = 4",
+    ]
+    (tmp_path / "toy.toml").write_text("\n".join(lines) + "\n")
+    p = subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", "tune", str(tmp_path / "toy.toml"), "--out", str(tmp_path / "o"),
+         "--certify", "100", "--no-progress"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    assert "P(spec met) ≥" in p.stdout
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "## Certificate" in report and "h/2" in report
+    bad_p = subprocess.run(
+        [sys.executable, "-m", "ftsmc.cli", "tune", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o2")],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert bad_p.returncode == 2 and "no such file" in bad_p.stderr
+
+
+def test_the_readme_tuning_spec_is_valid():
+    import re
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    (block,) = re.findall(r"^```toml tune\n(.*?)^```", readme, flags=re.S | re.M)
+    spec = T.TuneSpec.from_text(block)
+    assert [g.name for g in spec.gains] == ["chi", "c1"] and spec.objective.le == 0.001
+    assert T.n_certificate(spec.epsilon, spec.delta) == 18445
