@@ -212,3 +212,11 @@ def test_the_readme_tuning_spec_is_valid():
     spec = T.TuneSpec.from_text(block)
     assert [g.name for g in spec.gains] == ["chi", "c1"] and spec.objective.le == 0.001
     assert T.n_certificate(spec.epsilon, spec.delta) == 18445
+
+
+def test_the_claims_section_certifies_the_committed_tuned_gains():
+    lines = T.claims_section(n=100)
+    assert lines[0] == "## Can the paper's claims hold?"
+    rows = [line for line in lines if line.startswith("| ") and not line.startswith("| law")]
+    assert [r.split(" | ")[0][2:] for r in rows] == ["ftsmc", "pid", "smc", "ntsmc", "sta"]
+    assert any(line.startswith("Does a tuned FTSMC beat a tuned PID on this spec?") for line in lines)

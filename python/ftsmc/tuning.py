@@ -530,18 +530,38 @@ def _sampler(spec: TuneSpec) -> Any:
         )
 
     def constraints(trial: Any) -> list[float]:
-        return list(trial.user_attrs.get("violations", []))
+        return list(trial.user_attrs.get("result", {}).get("violations", []))
 
     return optuna.samplers.NSGAIISampler(
         population_size=max(spec.batch, 2), seed=spec.seed, constraints_func=constraints if spec.constraints else None
     )
 
 
+def _fast_sqlite(storage: Any) -> None:
+    """WAL journal, synchronous=NORMAL: a commit no longer waits for the disk (about 14 per trial), and a committed
+    transaction still survives the process being killed (only a power cut may lose the last few)."""
+    from sqlalchemy import event
+
+    engine = storage.engine
+
+    def pragmas(conn: Any, _record: Any) -> None:
+        cur = conn.cursor()
+        cur.execute("PRAGMA journal_mode=WAL")
+        cur.execute("PRAGMA synchronous=NORMAL")
+        cur.close()
+
+    event.listen(engine, "connect", pragmas)
+    engine.dispose()  # connections made before the listener are closed; new ones get the pragmas
+
+
 def _open_study(spec: TuneSpec, out: Path) -> Any:
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
+    if spec.objective2 is None:
+        import cmaes  # noqa: F401 - CmaEsSampler imports it lazily, on the first ask: import it before the clock starts
     storage = optuna.storages.RDBStorage(f"sqlite:///{out / 'study.db'}")
+    _fast_sqlite(storage)
     directions = ["minimize"] + (["minimize"] if spec.objective2 else [])
     study = optuna.create_study(
         storage=storage, study_name="ftsmc-tune", directions=directions, sampler=_sampler(spec), load_if_exists=True
@@ -579,15 +599,19 @@ def _values(spec: TuneSpec, r: dict[str, Any]) -> list[float]:
 
 
 def _tell(study: Any, spec: TuneSpec, trial: Any, r: dict[str, Any]) -> None:
-    trial.set_user_attr("share", r["objective"].get("share"))
-    trial.set_user_attr("stat", r["objective"].get("stat"))
+    """One user attribute (one write to the storage) holds everything the trial measured."""
+    attrs: dict[str, Any] = {
+        "share": r["objective"].get("share"),
+        "stat": r["objective"].get("stat"),
+        "violations": [c.violation(e) for c, e in zip(spec.constraints, r["constraints"], strict=True)],
+        "failures": r["failures"],
+        "median_u_total_variation": r["median_u_total_variation"],
+        "median_u_l2": r["median_u_l2"],
+    }
     if spec.objective2:
-        trial.set_user_attr("share2", r["objective2"].get("share"))
-        trial.set_user_attr("stat2", r["objective2"].get("stat"))
-    trial.set_user_attr("violations", [c.violation(e) for c, e in zip(spec.constraints, r["constraints"], strict=True)])
-    trial.set_user_attr("failures", r["failures"])
-    trial.set_user_attr("median_u_total_variation", r["median_u_total_variation"])
-    trial.set_user_attr("median_u_l2", r["median_u_l2"])
+        attrs["share2"] = r["objective2"].get("share")
+        attrs["stat2"] = r["objective2"].get("stat")
+    trial.set_user_attr("result", attrs)
     vals = _values(spec, r)
     study.tell(trial, vals if spec.objective2 else vals[0])
 
@@ -618,6 +642,7 @@ def run_study(
         bar = tqdm(total=trials, initial=min(count_done(), trials), unit="trial", dynamic_ncols=True)
     try:
         while True:
+            t0 = time.perf_counter()  # the whole batch: ask, sweep, tell
             pending = [
                 optuna.trial.Trial(study, t._trial_id)
                 for t in study.get_trials(deepcopy=False, states=(states.RUNNING,))
@@ -625,13 +650,13 @@ def run_study(
             done = count_done()
             if not pending:
                 if done >= trials:
+                    timing.total += time.perf_counter() - t0
                     break
                 pending = [study.ask(dists) for _ in range(min(spec.batch, trials - done))]
             for t in pending:  # a trial killed mid-ask may lack some gains: suggest them now (stored ones are kept)
                 for g in spec.gains:
                     t.suggest_float(g.name, g.low, g.high, log=g.log)
             cands = {f"t{t.number}": spec.instance("", t.params)["set"] for t in pending}
-            t0 = time.perf_counter()
             res = evaluate(spec, cands, spec.scenarios, spec.seed, threads, timing)
             for t in pending:
                 _tell(study, spec, t, res[f"t{t.number}"])
@@ -780,10 +805,11 @@ def _trials_frame(spec: TuneSpec, study: Any) -> Any:
         row["value"] = vals[0]
         if spec.objective2:
             row["value2"] = vals[1]
+        got = t.user_attrs.get("result", {})
         for key in ("share", "stat", "share2", "stat2", "failures", "median_u_total_variation", "median_u_l2"):
-            if key in t.user_attrs:
-                row[key] = t.user_attrs[key]
-        for i, v in enumerate(t.user_attrs.get("violations", [])):
+            if key in got:
+                row[key] = got[key]
+        for i, v in enumerate(got.get("violations", [])):
             row[f"constraint{i}"] = v
         rows.append(row)
     df = pd.DataFrame(rows)
@@ -856,6 +882,10 @@ def read_best_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
         return dict(tomllib.load(fh))
 
 
+def _unit(metric: str) -> str:
+    return str(_metrics()[metric]["unit"])
+
+
 def _fmt_cert(c: Certified) -> str:
     if c.share is None:
         return f"{c.stat:.4g}"
@@ -899,7 +929,8 @@ def write_report(res: TuneResult, command: str | None) -> Path:
             "",
             f"Objective: {spec.objective.label}. Clopper–Pearson intervals (scipy `binomtest(...).proportion_ci`, exact).",
             "",
-            "| gains | share / statistic [interval] | median TV(u) (N) | median ∫u² (N²·s) | failed runs |",
+            f"| gains | share / statistic [interval] | median TV(u) ({_unit('u_total_variation')}) | "
+            f"median ∫u² ({_unit('u_l2')}) | failed runs |",
             "|---|---|---|---|---|",
             f"| tuned | {_fmt_cert(cert.best)} | {cert.best.median_tv:.4g} | {cert.best.median_l2:.4g} | {cert.best.failures} |",
             f"| starting | {_fmt_cert(cert.start)} | {cert.start.median_tv:.4g} | {cert.start.median_l2:.4g} | {cert.start.failures} |",
@@ -998,7 +1029,8 @@ def claims_section(root: str | os.PathLike[str] | None = None, n: int = 2000, th
         f"{spec0.uncertainty.get('run')} with uncertain mass, friction and disturbance; the same budget for every law).",
         f"Here each is certified on {n} fresh scenarios (seed {spec0.cert_seed}); intervals are Clopper–Pearson 95 %.",
         "",
-        "| law | default share [95 % CI] | tuned share [95 % CI] | tuned median TV(u) (N) | tuned median ∫u² (N²·s) |",
+        f"| law | default share [95 % CI] | tuned share [95 % CI] | tuned median TV(u) ({_unit('u_total_variation')}) | "
+        f"tuned median ∫u² ({_unit('u_l2')}) |",
         "|---|---|---|---|---|",
     ]
     for r in rows:
