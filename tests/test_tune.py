@@ -220,3 +220,16 @@ def test_the_claims_section_certifies_the_committed_tuned_gains():
     rows = [line for line in lines if line.startswith("| ") and not line.startswith("| law")]
     assert [r.split(" | ")[0][2:] for r in rows] == ["ftsmc", "pid", "smc", "ntsmc", "sta"]
     assert any(line.startswith("Does a tuned FTSMC beat a tuned PID on this spec?") for line in lines)
+
+
+def test_two_objectives_give_a_pareto_front_and_constraints_hold(tmp_path):
+    spec = toy_spec(trials=16, batch=8)
+    spec["objective"] = {"metric": "max_abs_e1", "stat": "median"}
+    spec["objective2"] = {"metric": "u_total_variation", "stat": "median"}
+    spec["constraints"] = [{"metric": "u_l2", "stat": "mean", "max": 10.0}]
+    res = ftsmc.tune(spec, out=tmp_path, certify_n=50, progress=False)
+    assert len(res.trials) == 16 and {"value", "value2", "constraint0"} <= set(res.trials.columns)
+    row = res.trials.set_index("number").loc[res.trials["kp"].eq(res.best["set"]["kp"]).idxmax()]
+    assert row["constraint0"] <= 0
+    assert res.certificate.best.share is None and res.certificate.best.stat > 0
+    assert (tmp_path / "convergence.png").stat().st_size > 0

@@ -529,12 +529,8 @@ def _sampler(spec: TuneSpec) -> Any:
             seed=spec.seed, popsize=max(spec.batch, 2), n_startup_trials=0, warn_independent_sampling=False
         )
 
-    def constraints(trial: Any) -> list[float]:
-        return list(trial.user_attrs.get("result", {}).get("violations", []))
-
-    return optuna.samplers.NSGAIISampler(
-        population_size=max(spec.batch, 2), seed=spec.seed, constraints_func=constraints if spec.constraints else None
-    )
+    # Constraints reach NSGA-II through Trial.set_constraint (see _tell).
+    return optuna.samplers.NSGAIISampler(population_size=max(spec.batch, 2), seed=spec.seed)
 
 
 def _fast_sqlite(storage: Any) -> None:
@@ -612,6 +608,9 @@ def _tell(study: Any, spec: TuneSpec, trial: Any, r: dict[str, Any]) -> None:
         attrs["share2"] = r["objective2"].get("share")
         attrs["stat2"] = r["objective2"].get("stat")
     trial.set_user_attr("result", attrs)
+    if spec.objective2 and spec.constraints:
+        for i, v in enumerate(attrs["violations"]):
+            trial.set_constraint(f"constraint{i}", v)
     vals = _values(spec, r)
     study.tell(trial, vals if spec.objective2 else vals[0])
 
@@ -817,8 +816,15 @@ def _trials_frame(spec: TuneSpec, study: Any) -> Any:
 
 
 def _best_number(spec: TuneSpec, df: Any) -> int:
-    """The best trial: by the optimiser's value (for a share: the plain share, then the tie-break)."""
-    return int(df.loc[df["value"].idxmin(), "number"])
+    """The best trial: among those meeting every constraint (all, if none does), the smallest value of the first
+    objective (for a share: the largest plain share, then the tie-break); with two objectives it is on the front."""
+    cols = [c for c in df.columns if str(c).startswith("constraint")]
+    ok = (df[cols] <= 0).all(axis=1) if cols else None
+    pool = df[ok] if ok is not None and ok.any() else df
+    if spec.objective2 is not None:
+        pool = pool.sort_values(["value", "value2"])
+        return int(pool.iloc[0]["number"])
+    return int(pool.loc[pool["value"].idxmin(), "number"])
 
 
 def plot_convergence(spec: TuneSpec, df: Any, path: Path) -> Path:
