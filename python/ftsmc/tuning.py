@@ -1056,6 +1056,11 @@ def claims_section(root: str | os.PathLike[str] | None = None, n: int = 2000, th
         else:
             verdict = "**not shown**: the intervals of tuned FTSMC and tuned PID overlap."
         lines.append(f"Does a tuned FTSMC beat a tuned PID on this spec? {verdict}")
+        lines.append(
+            "The verdict holds for this spec and this budget (the same for every law), at the run's step and mode. "
+            "Each winner's checks at h/2 and in sampled mode are in `examples/tune/<law>/report.md`; a share that "
+            "moves there by more than its interval is flagged in red."
+        )
     lines.append("")
     return lines
 
