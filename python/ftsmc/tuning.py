@@ -785,7 +785,7 @@ class TuneResult:
     certificate: Certificate | None
     out: Path
     timing: Timing
-    pareto: list[dict[str, Any]] = field(default_factory=list)
+    cert_seconds: float = 0.0
 
     def plot(self, path: str | os.PathLike[str] | None = None) -> Path:
         """The convergence plot (and, with two objectives, the Pareto front) as a PNG; returns its path."""
@@ -931,7 +931,7 @@ def write_report(res: TuneResult, command: str | None) -> Path:
     if cert is not None:
         lines += [
             "",
-            f"## Certificate ({cert.best.n} fresh scenarios, seed {cert.seed})",
+            f"## Certificate ({cert.best.n} fresh scenarios, seed {cert.seed}; {res.cert_seconds:.1f} s with the checks)",
             "",
             f"Objective: {spec.objective.label}. Clopper–Pearson intervals (scipy `binomtest(...).proportion_ci`, exact).",
             "",
@@ -1010,8 +1010,9 @@ def tune(
     best = spec.instance(f"{spec.name}_tuned", {g.name: float(row[g.name]) for g in spec.gains})
     write_best_toml(best, outp / "best.toml")
     n = n_certificate(spec.epsilon, spec.delta) if certify_n is None else int(certify_n)
+    t0 = time.perf_counter()
     cert = full_certificate(spec, best["set"], n, threads) if n > 0 else None
-    res = TuneResult(spec, best, df, cert, outp, timing)
+    res = TuneResult(spec, best, df, cert, outp, timing, cert_seconds=time.perf_counter() - t0)
     res.plot()
     write_report(res, command)
     return res
