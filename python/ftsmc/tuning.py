@@ -647,11 +647,13 @@ def run_study(
                 for t in study.get_trials(deepcopy=False, states=(states.RUNNING,))
             ]
             done = count_done()
-            if not pending:
-                if done >= trials:
-                    timing.total += time.perf_counter() - t0
-                    break
-                pending = [study.ask(dists) for _ in range(min(spec.batch, trials - done))]
+            if not pending and done >= trials:
+                timing.total += time.perf_counter() - t0
+                break
+            # A new batch, or one a kill or Ctrl-C left part-asked: (re)fill it to the batch size, so batches
+            # fall on the same trial numbers as in an uninterrupted run.
+            fill = min(spec.batch, trials - done) - len(pending)
+            pending += [study.ask(dists) for _ in range(max(fill, 0))]
             for t in pending:  # a trial killed mid-ask may lack some gains: suggest them now (stored ones are kept)
                 for g in spec.gains:
                     t.suggest_float(g.name, g.low, g.high, log=g.log)
