@@ -34,6 +34,7 @@ from ftsmc.simulation import (
     simulate,
 )
 from ftsmc.sweeps import SweepSpec, read_sweep, rerun, sweep
+<<<<<<< HEAD
 from ftsmc.theory import (
     ChiRequirement,
     chi_requirement,
@@ -44,6 +45,10 @@ from ftsmc.theory import (
     t_s,
     t_sigma,
 )
+=======
+from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
+from ftsmc.tuning import TuneResult, TuneSpec, tune
+>>>>>>> tune
 
 __all__ = [
     "CONTROLLERS",
@@ -57,6 +62,8 @@ __all__ = [
     "SimulationResult",
     "SpecSyntaxError",
     "SweepSpec",
+    "TuneResult",
+    "TuneSpec",
     "UnknownNameError",
     "UnreadableFileError",
     "WrongTypeError",
@@ -77,4 +84,5 @@ __all__ = [
     "sweep",
     "t_s",
     "t_sigma",
+    "tune",
 ]
