@@ -34,7 +34,6 @@ from ftsmc.simulation import (
     simulate,
 )
 from ftsmc.sweeps import SweepSpec, read_sweep, rerun, sweep
-<<<<<<< HEAD
 from ftsmc.theory import (
     ChiRequirement,
     chi_requirement,
@@ -45,10 +44,7 @@ from ftsmc.theory import (
     t_s,
     t_sigma,
 )
-=======
-from ftsmc.theory import ChiRequirement, chi_requirement, finite_time_bounds, s_band, sigma_band, t_s, t_sigma
 from ftsmc.tuning import TuneResult, TuneSpec, tune
->>>>>>> tune
 
 __all__ = [
     "CONTROLLERS",
