@@ -392,3 +392,25 @@ def test_distributed_and_sweeps_do_not_import_each_other():
             a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names
         }
         assert other not in modules, (name, other)
+
+
+def test_parquet_metadata_records_each_instances_law_and_full_gain_set(tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    spec = {
+        "run": "noisy",
+        "samples": 2,
+        "set": {"t_end": 0.5},
+        "controllers": ["pid", {"name": "ftsmc_chi10", "law": "ftsmc", "set": {"chi": 10.0}}],
+        "axes": [{"name": "kp", "uniform": [5.0, 9.0]}],
+    }
+    out = tmp_path / "r.parquet"
+    ftsmc.sweep(spec, out=str(out), progress=False)
+    assert set(ftsmc.read_sweep(out)["controller"]) == {"pid", "ftsmc_chi10"}
+    meta = json.loads(pq.ParquetFile(out).schema_arrow.metadata[b"ftsmc.controllers"])
+    by_name = {c["name"]: c for c in meta}
+    assert by_name["ftsmc_chi10"]["law"] == "ftsmc" and by_name["ftsmc_chi10"]["set"] == {"chi": 10.0}
+    assert by_name["ftsmc_chi10"]["gains"]["chi"] == 10.0 and by_name["ftsmc_chi10"]["gains"]["lam"] == 10.0
+    assert by_name["pid"]["gains"] == {"kp": "axis", "ki": 30.0, "kd": 0.1}

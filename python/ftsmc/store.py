@@ -69,6 +69,8 @@ MANIFEST = "_ftsmc_manifest.json"
 LOCK = "_ftsmc.lock"
 #: Schema-metadata key of a finished sweep file (the key as JSON).
 META_KEY = b"ftsmc.sweep"
+#: Schema-metadata key of each compared controller's law and full gain set (JSON list).
+CONTROLLERS_KEY = b"ftsmc.controllers"
 #: Schema-metadata key of a part (the digest of its sweep's key).
 PART_KEY = b"ftsmc.part"
 TMP_SUFFIX = ".ftsmc-tmp"
@@ -84,6 +86,21 @@ _DISK_FULL = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", errno.ENOSPC)}
 
 def _token() -> str:
     return secrets.token_hex(8)
+
+
+def controllers_metadata(canonical_json: str) -> list[dict[str, Any]]:
+    """Each controller a sweep compares: its name, law, overrides and full gain set (the law's
+    gains after the base configuration and the overrides; ``"axis"`` for a gain an axis varies)."""
+    from ftsmc import _core
+
+    engine = _core.SweepEngine.from_json(canonical_json)
+    gains = {law["name"]: law["gains"] for law in _core.laws()}
+    out = []
+    for c, (name, law, own) in enumerate(engine.instances()):
+        params = engine.config(c)[0]  # run c is controller c at the first point
+        full = {g: ("axis" if g in engine.axis_names else params[g]) for g in gains[law]}
+        out.append({"name": name, "law": law, "set": dict(own), "gains": full})
+    return out
 
 
 def _short(spec: str, limit: int = 300) -> str:
@@ -813,7 +830,10 @@ class Store:
         tmp = self.out.parent / tmp_name
         self.manifest.merge_tmp = tmp_name
         self._save()
-        metadata = {META_KEY: json.dumps({"format": "ftsmc-sweep", "version": VERSION, **self.key.to_dict()}).encode()}
+        metadata = {
+            META_KEY: json.dumps({"format": "ftsmc-sweep", "version": VERSION, **self.key.to_dict()}).encode(),
+            CONTROLLERS_KEY: json.dumps(controllers_metadata(self.key.spec)).encode(),
+        }
         damaged: list[tuple[Part, str]] = []
         try:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
