@@ -215,7 +215,7 @@ def test_the_readme_tuning_spec_is_valid():
 
 
 def test_the_claims_section_certifies_the_committed_tuned_gains():
-    lines = T.claims_section(n=100)
+    lines = T.claims_section(root=Path(__file__).resolve().parents[1] / "examples" / "tune", n=100)
     assert lines[0] == "## Can the paper's claims hold?"
     rows = [line for line in lines if line.startswith("| ") and not line.startswith("| law")]
     assert [r.split(" | ")[0][2:] for r in rows] == ["ftsmc", "pid", "smc", "ntsmc", "sta"]

@@ -1023,11 +1023,19 @@ def tune(
 # ---------------------------------------------------------------- the reproduction's section
 
 
+def _tuned_examples() -> Path:
+    """``examples/tune`` of the repository: in the working directory (``ftsmc reproduce`` run from
+    the repository root, as the README says, with an installed package), else beside the source
+    tree of an editable install."""
+    here = Path.cwd() / "examples" / "tune"
+    return here if here.is_dir() else Path(__file__).resolve().parents[2] / "examples" / "tune"
+
+
 def claims_section(root: str | os.PathLike[str] | None = None, n: int = 2000, threads: int | None = None) -> list[str]:
     """Markdown lines of "Can the paper's claims hold?": per law, the share meeting the spec with default and with tuned
     gains (each with its Clopper–Pearson interval) on ``n`` fresh scenarios, and the medians of TV(u) and ∫u², read from
     the committed ``examples/tune/<law>/best.toml`` and certified now."""
-    base = Path(root) if root is not None else Path(__file__).resolve().parents[2] / "examples" / "tune"
+    base = Path(root) if root is not None else _tuned_examples()
     lines = ["## Can the paper's claims hold?", ""]
     rows = claims_rows(base, n, threads)
     if not rows:
