@@ -171,20 +171,7 @@ impl Sweep {
 
     /// Check a spec ([`spec`]): names, types, ranges, counts; refuses absurd sizes before anything runs.
     pub fn new(spec: SweepSpec) -> Result<Sweep, Error> {
-        let c = spec::check(&spec)?;
-        Ok(Sweep {
-            spec,
-            base: c.base,
-            names: c.names,
-            axes: c.axes,
-            controllers: c.controllers,
-            grid_size: c.grid_size,
-            draws: c.draws,
-            n_points: c.n_points,
-            n_runs: c.n_runs,
-            level: SimdLevel::detect(),
-            panic_at: None,
-        })
+        spec::check(spec)
     }
 
     /// The spec in canonical form, as JSON: every default filled in (`samples` is the

@@ -9,7 +9,8 @@ use crate::controller::{ControllerInstance, ControllerKind};
 use crate::error::Error;
 use crate::params::{Kind, PaperRun, ParamSpec, Params, Range, Value, VOCABULARY};
 
-use super::sampling;
+use super::{sampling, Sweep};
+use crate::lanes::SimdLevel;
 
 /// Largest number of runs a sweep may have.
 pub const MAX_RUNS: u64 = 1 << 40;
@@ -192,21 +193,9 @@ impl SweepSpec {
     }
 }
 
-/// What [`check`] finds a spec to be: its parts, validated.
-pub(super) struct Checked {
-    pub base: Params,
-    pub names: Vec<String>,
-    pub axes: Vec<Axis>,
-    pub controllers: Vec<ControllerInstance>,
-    pub grid_size: u64,
-    pub draws: u64,
-    pub n_points: u64,
-    pub n_runs: u64,
-}
-
 /// Check a spec: names, types, ranges and counts; refuses absurd sizes before anything runs.
-pub(super) fn check(spec: &SweepSpec) -> Result<Checked, Error> {
-    let base = base_params(spec)?;
+pub(super) fn check(spec: SweepSpec) -> Result<Sweep, Error> {
+    let base = base_params(&spec)?;
     let mut names = Vec::new();
     let mut axes = Vec::new();
     let mut sobol_dims = 0usize;
@@ -233,7 +222,7 @@ pub(super) fn check(spec: &SweepSpec) -> Result<Checked, Error> {
     if n_runs > MAX_RUNS {
         return Err(spec_error("samples", format!("the sweep has {n_runs} runs; at most 2^40 = {MAX_RUNS}")));
     }
-    Ok(Checked { base, names, axes, controllers, grid_size, draws, n_points, n_runs })
+    Ok(Sweep { spec, base, names, axes, controllers, grid_size, draws, n_points, n_runs, level: SimdLevel::detect(), panic_at: None })
 }
 
 /// The base configuration: the paper run plus the spec's `set`, checked.
