@@ -101,12 +101,29 @@ def test_a_syntax_error_gives_line_and_column(tmp_path):
     assert e.value.line == 2 and e.value.col is not None
 
 
+def open_sqlite_files(folder):
+    """SQLite in WAL mode keeps study.db-wal and study.db-shm while a connection to study.db is open."""
+    return sorted(p.name for p in folder.glob("study.db-*"))
+
+
 def test_another_spec_in_the_same_folder_is_refused(tmp_path):
     ftsmc.tune(toy_spec(trials=8), out=tmp_path, certify_n=0, progress=False)
+    assert open_sqlite_files(tmp_path) == []
     other = toy_spec(trials=8)
     other["seed"] = 4
     with pytest.raises(ftsmc.ParameterError, match="another tuning spec"):
         ftsmc.tune(other, out=tmp_path, certify_n=0, progress=False)
+    assert open_sqlite_files(tmp_path) == []
+
+
+def test_an_interrupted_run_closes_its_study(tmp_path, monkeypatch):
+    def interrupt(*_args, **_kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(T, "evaluate", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        ftsmc.tune(toy_spec(trials=8), out=tmp_path, certify_n=0, progress=False)
+    assert (tmp_path / "study.db").exists() and open_sqlite_files(tmp_path) == []
 
 
 def test_a_small_budget_run_of_an_example_is_deterministic(tmp_path):
@@ -126,6 +143,17 @@ ftsmc.tune(spec, out=sys.argv[2], certify_n=0, progress=False)
 """
 
 
+def stored_trials(db):
+    """The trials of the study in ``db``, read through a storage that is closed again (as the tuner closes its own)."""
+    import optuna
+
+    storage = optuna.storages.RDBStorage(db)
+    try:
+        return optuna.load_study(study_name="ftsmc-tune", storage=storage).get_trials()
+    finally:
+        T._close_storage(storage)
+
+
 def test_resume_after_sigkill_loses_and_duplicates_no_trial(tmp_path):
     import json
 
@@ -137,10 +165,10 @@ def test_resume_after_sigkill_loses_and_duplicates_no_trial(tmp_path):
 
     def complete():
         try:
-            s = optuna.load_study(study_name="ftsmc-tune", storage=db)
+            trials = stored_trials(db)
         except Exception:  # noqa: BLE001 - not created yet
             return 0
-        return len(s.get_trials(states=(optuna.trial.TrialState.COMPLETE,)))
+        return sum(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
 
     with subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) as p:
         deadline = time.monotonic() + 60
@@ -153,7 +181,7 @@ def test_resume_after_sigkill_loses_and_duplicates_no_trial(tmp_path):
     assert 8 <= killed_at < 40
     done = subprocess.run(args, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    trials = optuna.load_study(study_name="ftsmc-tune", storage=db).get_trials()
+    trials = stored_trials(db)
     assert [t.number for t in trials] == list(range(len(trials)))
     assert {t.state for t in trials} == {optuna.trial.TrialState.COMPLETE}
     assert len(trials) == 40

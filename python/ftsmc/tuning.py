@@ -46,7 +46,8 @@ import math
 import os
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -550,14 +551,37 @@ def _fast_sqlite(storage: Any) -> None:
     engine.dispose()  # connections made before the listener are closed; new ones get the pragmas
 
 
-def _open_study(spec: TuneSpec, out: Path) -> Any:
+def _close_storage(storage: Any) -> None:
+    """Close every SQLite connection of the storage: its session (this thread's) and the engine's pool. Left to the
+    garbage collector, each is closed with a ResourceWarning (Python 3.13+), and study.db-wal and -shm stay meanwhile."""
+    try:
+        storage.remove_session()
+    finally:
+        storage.engine.dispose()
+
+
+@contextmanager
+def _open_study(spec: TuneSpec, out: Path) -> Iterator[Any]:
+    """The study in ``out/study.db``, for the ``with`` block; its storage is closed when the block ends, also on an
+    error or Ctrl-C. Do not use the study after the block: it would open a new connection that nothing closes."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     if spec.objective2 is None:
         import cmaes  # noqa: F401 - CmaEsSampler imports it lazily, on the first ask: import it before the clock starts
     storage = optuna.storages.RDBStorage(f"sqlite:///{out / 'study.db'}")
-    _fast_sqlite(storage)
+    try:
+        _fast_sqlite(storage)
+        yield _load_study(spec, out, storage)
+    finally:
+        _close_storage(storage)
+
+
+def _load_study(spec: TuneSpec, out: Path, storage: Any) -> Any:
+    """The study of ``spec`` in the storage, created (with the starting gains enqueued) if missing; another spec's is
+    refused."""
+    import optuna
+
     directions = ["minimize"] + (["minimize"] if spec.objective2 else [])
     study = optuna.create_study(
         storage=storage, study_name="ftsmc-tune", directions=directions, sampler=_sampler(spec), load_if_exists=True
@@ -623,11 +647,25 @@ def run_study(
     progress: bool | None,
     timing: Timing,
 ) -> Any:
+    """Run the study in ``out/study.db`` until ``trials`` trials are complete; return them (``_trials_frame``). The
+    storage is closed on return, on an error and on Ctrl-C."""
+    with _open_study(spec, out) as study:
+        _run_batches(study, spec, trials, threads, progress, timing)
+        return _trials_frame(spec, study)
+
+
+def _run_batches(
+    study: Any,
+    spec: TuneSpec,
+    trials: int,
+    threads: int | None,
+    progress: bool | None,
+    timing: Timing,
+) -> None:
     """Ask, evaluate and tell in batches until ``trials`` trials are complete. Trials left RUNNING by a killed process
     (asked but not told) are evaluated first with their stored gains, so none is lost or asked twice."""
     import optuna
 
-    study = _open_study(spec, out)
     dists = _distributions(spec)
     states = optuna.trial.TrialState
 
@@ -667,7 +705,6 @@ def run_study(
     finally:
         if bar is not None:
             bar.close()
-    return study
 
 
 # ---------------------------------------------------------------- certificate
@@ -1004,8 +1041,7 @@ def tune(
     outp = Path(os.path.expanduser(os.fspath(out)))
     outp.mkdir(parents=True, exist_ok=True)
     timing = Timing()
-    study = run_study(spec, outp, n_trials, threads, progress, timing)
-    df = _trials_frame(spec, study)
+    df = run_study(spec, outp, n_trials, threads, progress, timing)
     df.to_parquet(outp / "trials.parquet", index=False)
     num = _best_number(spec, df)
     row = df.loc[df["number"] == num].iloc[0]
