@@ -3,7 +3,7 @@
 
 use ftsmc_core::controller::ControllerKind;
 use ftsmc_core::metrics::Metrics;
-use ftsmc_core::params::{Kind, Range};
+use ftsmc_core::params::{Kind, ParseChoice, Range, Vocabulary};
 use ftsmc_core::{Error, PaperRun, Params, Value, VOCABULARY};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString};
@@ -28,19 +28,27 @@ pub fn to_value(name: &str, obj: &Bound<'_, PyAny>) -> Result<Value, Error> {
     }
 }
 
-/// The parameters of paper run `run` with `overrides` applied and checked.
-pub fn build_params(run: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<Params, Error> {
-    let mut p = PaperRun::parse("run", run)?.params();
-    if let Some(d) = overrides {
-        for (key, value) in d.iter() {
+/// `(name, value)` pairs of a dict of parameters, converted (names must be str).
+pub fn to_overrides(set: Option<&Bound<'_, PyDict>>) -> Result<Vec<(String, Value)>, Error> {
+    let Some(d) = set else { return Ok(Vec::new()) };
+    d.iter()
+        .map(|(key, value)| {
             let name: String = key.extract().map_err(|_| Error::WrongType {
                 name: key.to_string(),
                 expected: "a parameter name (str)".into(),
                 got: key.to_string(),
             })?;
             let v = to_value(&name, &value)?;
-            p.set(&name, v)?;
-        }
+            Ok((name, v))
+        })
+        .collect()
+}
+
+/// The parameters of paper run `run` with `overrides` applied and checked.
+pub fn build_params(run: &str, overrides: Option<&Bound<'_, PyDict>>) -> Result<Params, Error> {
+    let mut p = PaperRun::parse("run", run)?.params();
+    for (name, value) in to_overrides(overrides)? {
+        p.set(&name, value)?;
     }
     p.validate()?;
     Ok(p)
@@ -164,7 +172,7 @@ pub fn paper_runs() -> Vec<(&'static str, (u32, u32))> {
 pub fn step_rate(py: Python<'_>, run: &str, controller: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Option<(f64, String)>> {
     let p = build_params(run, overrides).map_err(|e| parameter_error(py, e))?;
     let law = ControllerKind::parse("controller", controller).map_err(|e| parameter_error(py, e))?;
-    Ok((law.info().step_rate)(&p).map(|r| (r.rate, r.terms)))
+    Ok((law.info().step_rate)(&p).map(|r| (r.rate, r.to_string())))
 }
 
 /// `closest_names(name, known) -> list[str]`: the known names closest to `name`, best first.

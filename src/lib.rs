@@ -4,8 +4,10 @@
 //! - [`errors`]: core errors and panics as `ftsmc._errors` exceptions;
 //! - [`convert`]: values in, and the core's tables (vocabulary, metrics, laws, runs) out;
 //! - [`simulate`]: one run with its trajectory, and the theory's bounds;
-//! - [`sweep`]: the sweep engine.
+//! - [`sweep`]: the sweep engine;
+//! - [`controller`]: the law's `step()` object and the plant alone, for loops closed outside.
 
+mod controller;
 mod convert;
 mod detach;
 mod errors;
@@ -33,6 +35,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(convert::step_rate, m)?)?;
     m.add_function(wrap_pyfunction!(convert::closest_names, m)?)?;
     m.add_class::<sweep::SweepEngine>()?;
+    m.add_class::<controller::StepController>()?;
+    m.add_class::<controller::HeldPlant>()?;
+    m.add_function(wrap_pyfunction!(controller::step_statuses, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::controller_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(controller::plant_parameters, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("ENGINE_VERSION", ftsmc_core::ENGINE_VERSION)?;
     m.add("NOISE_STREAM", ftsmc_core::noise::NOISE_STREAM)?;

@@ -2,6 +2,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use ftsmc_core::params::ParseChoice;
 use ftsmc_core::simulate::{Recorder, Sample};
 use ftsmc_core::sweep::RunStatus;
 use ftsmc_core::{ControllerKind, Error, Metrics, NoiseInput, Status, Trajectory};
@@ -79,6 +80,8 @@ pub fn simulate<'py>(
         ("sigma", tr.sigma),
         ("accel", tr.accel),
         ("z", tr.z),
+        ("x1m", tr.x1m),
+        ("x2m", tr.x2m),
     ] {
         out.set_item(name, PyArray1::from_vec(py, v))?;
     }
@@ -102,7 +105,7 @@ pub fn simulate<'py>(
         Status::Stopped { t } => return Err(simulation_error(py, format!("the run stopped at t = {t} without an interrupt"))),
     }
     out.set_item("params", params_dict(py, &p)?)?;
-    out.set_item("step_rate", (kind.info().step_rate)(&p).map(|r| (r.rate, r.terms)))?;
+    out.set_item("step_rate", (kind.info().step_rate)(&p).map(|r| (r.rate, r.to_string())))?;
     Ok(out)
 }
 

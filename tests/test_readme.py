@@ -33,6 +33,7 @@ SKIPPED = {
     "ftsmc sweep big.toml --out big.parquet --scheduler tcp://scheduler-host:8786": "needs a real Dask scheduler",
     "cargo bench --bench single_run": "a criterion benchmark of the Rust crate (minutes)",
     "cargo bench --bench sweep": "a criterion benchmark of the Rust crate (minutes)",
+    "cargo bench --bench step": "a criterion benchmark of the Rust crate (minutes)",
     'pip install ".[bench]" && python3 benches/compare_peers.py': "installs numba and scipy from the network",
     "python3 benches/sweep_memory.py 1e6 40 /tmp/big.parquet": "a benchmark of 10^6 runs",
 }
@@ -127,3 +128,22 @@ def test_the_toml_example_is_a_valid_spec(folder):
     spec = ftsmc.SweepSpec.from_toml(path)
     assert spec.n_runs == 4096 * 2
     assert os.path.exists(path)
+
+
+#: The files that hold each ```rust and ```c block of the README verbatim (they are compiled and
+#: run by the tests: ``cargo test`` builds the Rust example, tests/test_deploy.py the C ones).
+SOURCES = {
+    "rust": [ROOT / "crates" / "ftsmc-laws" / "examples" / "rig_loop.rs"],
+    "c": [ROOT / "examples" / "arduino" / "ftsmc_rig" / "ftsmc_rig.ino", ROOT / "examples" / "c" / "replay.c"],
+}
+
+
+@pytest.mark.parametrize("lang", sorted(SOURCES))
+def test_rust_and_c_examples_are_excerpts_of_compiled_sources(lang):
+    found = blocks(lang)
+    assert found, f"the README has no {lang} block"
+    texts = [p.read_text(encoding="utf-8") for p in SOURCES[lang]]
+    for block in found:
+        assert any(block in text for text in texts), (
+            f"a {lang} block of the README is in none of {SOURCES[lang]}:\n{block}"
+        )

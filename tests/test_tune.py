@@ -49,6 +49,17 @@ def test_the_toy_optimum_is_found(tmp_path):
     assert ftsmc.simulate("nominal", best["law"], t_end=4.0, **best["set"]).metrics["u_total_variation"] <= 0.01
 
 
+def test_best_toml_carries_the_studys_readings_and_is_a_controller(tmp_path):
+    spec = toy_spec(trials=8, batch=8)
+    spec["uncertainty"]["set"]["r_amp"] = 0.015  # the reference the law tracks, read by the controller
+    res = ftsmc.tune(spec, out=tmp_path, certify_n=0, progress=False)
+    best = T.read_best_toml(tmp_path / "best.toml")
+    assert best["set"]["r_amp"] == 0.015 and "t_end" not in best["set"]  # t_end is the study's, not the law's
+    c = ftsmc.Controller(tmp_path / "best.toml", period=0.02)
+    assert c.law == "pid" and c.params["r_amp"] == 0.015
+    assert all(c.params[g] == res.best["set"][g] for g in ("kp", "kd", "ki"))
+
+
 def test_identical_candidates_get_identical_scores():
     spec = T.TuneSpec.from_toml(EXAMPLES / "ftsmc.toml")
     gains = spec.instance("x", {"chi": 7.0, "c1": 3.0})["set"]

@@ -1,6 +1,7 @@
 //! What every fuzz input must satisfy, shared by the fuzz targets and by the
 //! corpus replay test of `ftsmc-core` (`tests/fuzz_corpus.rs`, run in CI).
 
+use ftsmc_core::params::Vocabulary;
 use ftsmc_core::sweep::{Sweep, MAX_RUNS};
 use ftsmc_core::Error;
 

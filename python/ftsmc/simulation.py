@@ -53,6 +53,10 @@ class SimulationResult:
     z : ndarray
         The controller's state: the FTSMC's u (m), the PID's ∫e1 dt (m·s), the
         super-twisting law's w (m/s²); 0 for a static law (smc, ntsmc).
+    x1m, x2m : ndarray
+        The measurement ``x1 + n1`` (m), ``x2 + n2`` (m/s) at each sample time: in
+        sampled mode, at a control instant, what the law read (replay it through
+        :meth:`ftsmc.Controller.replay`).
     noise : ndarray
         Measurement noise ``(n1, n2)`` actually used, shape ``(noise samples, 2)``,
         one row per ``noise_period`` (empty when noise is off).
@@ -82,6 +86,8 @@ class SimulationResult:
     sigma: np.ndarray
     accel: np.ndarray
     z: np.ndarray
+    x1m: np.ndarray
+    x2m: np.ndarray
     noise: np.ndarray
     metrics: dict[str, float]
     status: str
@@ -273,7 +279,7 @@ def simulate(
     arr = None if noise is None else _check_noise(noise)
     if not isinstance(run, str):
         raise wrong_type("run", run, "the name of a paper run: one of " + ", ".join(PAPER_RUNS))
-    controller, params = _instance(controller, dict(params))
+    controller, params = split_instance(controller, dict(params))
     return simulate_keyed(run, controller, params, seed, arr, 0)
 
 
@@ -303,6 +309,8 @@ def simulate_keyed(run: str, controller: str, params: dict, seed: int, noise: An
         sigma=out["sigma"],
         accel=out["accel"],
         z=out["z"],
+        x1m=out["x1m"],
+        x2m=out["x2m"],
         noise=out["noise"],
         metrics=dict(out["metrics"]),
         status=out["status"],
@@ -362,21 +370,22 @@ def laws() -> list[dict[str, Any]]:
     return out
 
 
-def _instance(controller: Any, params: dict[str, Any]) -> tuple[str, dict[str, Any]]:
+def split_instance(controller: Any, params: dict[str, Any], what: str = "controller") -> tuple[str, dict[str, Any]]:
     """A law name, or an instance ``{"law": ..., "set": {...}}`` (``"name"`` allowed), as
-    (law, params): the instance's ``set`` applied first, explicit keywords may not repeat it."""
+    (law, params): the instance's ``set`` applied first, explicit keywords may not repeat it.
+    ``what`` names the argument in errors."""
     if isinstance(controller, str):
         return controller, params
     if not isinstance(controller, Mapping):
-        raise wrong_type("controller", controller, "a law's name or an instance {'law': ..., 'set': {...}}")
+        raise wrong_type(what, controller, "a law's name or an instance {'law': ..., 'set': {...}}")
     unknown = set(controller) - {"name", "law", "set"}
     if unknown:
-        raise unknown_name("controller", sorted(unknown)[0], ["name", "law", "set"], what="controller instance field")
+        raise unknown_name(what, sorted(unknown)[0], ["name", "law", "set"], what="controller instance field")
     law, own = controller.get("law"), controller.get("set", {})
     if not isinstance(law, str):
-        raise wrong_type("controller", law, "an instance's `law`: a law's name")
+        raise wrong_type(what, law, "an instance's `law`: a law's name")
     if not isinstance(own, Mapping):
-        raise wrong_type("controller", own, "an instance's `set`: a dict of parameters")
+        raise wrong_type(what, own, "an instance's `set`: a dict of parameters")
     both = sorted(set(own) & set(params))
     if both:
         raise parameter_error(both[0], params[both[0]], "given once: the instance's `set` already sets it")

@@ -128,7 +128,8 @@ def chi_requirement(result: SimulationResult) -> ChiRequirement:
     plant's true acceleration minus ``f(x1, x2) − (k̂/m̂)·u`` at the true state,
     with ``f = −(k̂/m̂)·x1 − μ̂·g·sgn(x2)``. Its derivative ``Δḟ + ḋ`` is taken
     by central differences on the output grid (``numpy.gradient``), and Φ from
-    the run's s with the ``s_min`` clamp. A friction switch or the mass step
+    the run's s with the ``s_min`` clamp; f̂ and Φ are the law's own terms
+    (:meth:`ftsmc.Controller.evaluate`), not recomputed here. A friction switch or the mass step
     makes the derivative a spike of order jump/h: there, Assumption 1
     (bounded ``Δḟ``) fails and eq. 9 cannot be met by any finite χ.
 
@@ -144,11 +145,17 @@ def chi_requirement(result: SimulationResult) -> ChiRequirement:
     if result.t.size < 2:
         raise parameter_error("result", f"{result.t.size} samples", "a run with at least 2 samples")
     p = result.params
+    # The law's own terms (ftsmc.Controller.evaluate): f̂ at the true state for the perturbation,
+    # Φ at the measurement the law read (its s, with the s_min clamp).
+    from ftsmc.controller import Controller, controller_parameters
+
+    law = Controller("ftsmc", **{k: v for k, v in p.items() if k in controller_parameters("ftsmc")})
+    at_true = law.evaluate(result.t, result.x1, result.x2, result.z, result.accel)
+    at_measured = law.evaluate(result.t, result.x1m, result.x2m, result.z, result.accel)
     a = p["k_hat"] / p["m_hat"]
-    f_nominal = -a * result.x1 - p["mu_hat"] * p["g"] * np.sign(result.x2)
-    perturbation = result.accel - (f_nominal - a * result.u)
+    perturbation = result.accel - (at_true["f_hat"] - a * result.u)
     rate = np.gradient(perturbation, result.t)
-    phi = p["lam"] + p["mu"] * p["eta"] * np.maximum(np.abs(result.s), p["s_min"]) ** (p["eta"] - 1.0)
+    phi = at_measured["phi"]
     required = np.abs((p["c1"] + p["c2"] * phi) * perturbation + p["c2"] * rate)
     chi = float(p["chi"])
     over = required > chi

@@ -1046,6 +1046,12 @@ def tune(
     num = _best_number(spec, df)
     row = df.loc[df["number"] == num].iloc[0]
     best = spec.instance(f"{spec.name}_tuned", {g.name: float(row[g.name]) for g in spec.gains})
+    # The law's readings and model set for the whole study (uncertainty.set: accel, m_hat, ...) are
+    # part of the tuned law: best.toml carries them, so ftsmc.Controller(best.toml) is that law.
+    reads = set(_core.controller_parameters(spec.law))
+    for name, value in spec.uncertainty.get("set", {}).items():
+        if name in reads:
+            best["set"].setdefault(name, value)
     write_best_toml(best, outp / "best.toml")
     n = n_certificate(spec.epsilon, spec.delta) if certify_n is None else int(certify_n)
     t0 = time.perf_counter()

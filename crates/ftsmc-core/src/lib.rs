@@ -18,19 +18,19 @@
 
 #![warn(missing_docs)]
 
+// The laws, the reference and the plant model build without std, in `ftsmc-laws`
+// (what a controller on a rig runs); the simulator builds on them here.
+pub use ftsmc_laws::{friction, math, plant, reference, step};
+
 pub mod analytic;
 pub mod controller;
 pub mod error;
-pub mod friction;
 pub mod grid;
 pub mod integrator;
 pub mod lanes;
-pub mod math;
 pub mod metrics;
 pub mod noise;
 pub mod params;
-pub mod plant;
-pub mod reference;
 pub mod simulate;
 pub mod sweep;
 pub mod theory;

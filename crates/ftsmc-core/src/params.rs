@@ -1,70 +1,11 @@
-//! The one vocabulary of parameters (docs/model.md, "One vocabulary"), its defaults,
-//! allowed ranges and the four paper runs.
-//!
-//! Every parameter has one name, used alike by the Python API (keywords), the
-//! CLI (`--set name=value`) and sweep axes. [`VOCABULARY`] is the single table
-//! from which the setters, the checks and the CLI help are all derived.
+//! The one vocabulary of parameters ([`ftsmc_laws::params`]: docs/model.md "One vocabulary",
+//! its defaults, allowed ranges and the four paper runs), and what needs `std` to go with it:
+//! a [`Value`] that may own a string, setting and reading a parameter by name with errors
+//! that name it ([`Vocabulary`]), and parsing a choice ([`ParseChoice`]).
+
+pub use ftsmc_laws::params::*;
 
 use crate::error::Error;
-
-/// The allowed range of a numeric parameter. Every range also requires a finite value.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Range {
-    /// Any finite number.
-    Finite,
-    /// `> 0`.
-    Positive,
-    /// `≥ 0`.
-    NonNegative,
-    /// `≠ 0`.
-    NonZero,
-    /// `0 < x < 1`.
-    OpenUnit,
-    /// `1 < x < 2`.
-    OneToTwo,
-}
-
-impl Range {
-    /// Whether `x` lies in the range (NaN and ±inf never do).
-    pub fn contains(self, x: f64) -> bool {
-        x.is_finite()
-            && match self {
-                Range::Finite => true,
-                Range::Positive => x > 0.0,
-                Range::NonNegative => x >= 0.0,
-                Range::NonZero => x != 0.0,
-                Range::OpenUnit => x > 0.0 && x < 1.0,
-                Range::OneToTwo => x > 1.0 && x < 2.0,
-            }
-    }
-
-    /// Every range.
-    pub const ALL: [Range; 6] = [Range::Finite, Range::Positive, Range::NonNegative, Range::NonZero, Range::OpenUnit, Range::OneToTwo];
-
-    /// The range's name, as the vocabulary exports it (`parameters()[i]["range"]`).
-    pub fn name(self) -> &'static str {
-        match self {
-            Range::Finite => "finite",
-            Range::Positive => "positive",
-            Range::NonNegative => "nonnegative",
-            Range::NonZero => "nonzero",
-            Range::OpenUnit => "open_unit",
-            Range::OneToTwo => "one_to_two",
-        }
-    }
-
-    /// The range in words, as error messages and `--help` print it.
-    pub fn describe(self) -> &'static str {
-        match self {
-            Range::Finite => "any finite number",
-            Range::Positive => "a finite number > 0",
-            Range::NonNegative => "a finite number >= 0",
-            Range::NonZero => "a finite number != 0",
-            Range::OpenUnit => "0 < x < 1",
-            Range::OneToTwo => "1 < x < 2",
-        }
-    }
-}
 
 /// A value of the vocabulary: a number or one of a choice's options.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,226 +16,30 @@ pub enum Value {
     Choice(String),
 }
 
-/// What kind of value a parameter takes.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Kind {
-    /// A number in a range.
-    Real(Range),
-    /// One of the listed options.
-    Choice(&'static [&'static str]),
-}
-
-/// One entry of the vocabulary: name, group, unit, meaning and allowed values.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ParamSpec {
-    /// The parameter's one name.
-    pub name: &'static str,
-    /// Its group in docs/model.md's table (plant, FTSMC, …).
-    pub group: &'static str,
-    /// SI unit, or "-" for dimensionless / choices.
-    pub unit: &'static str,
-    /// What it means, with the equation it enters.
-    pub doc: &'static str,
-    /// The values it takes.
-    pub kind: Kind,
-}
-
-/// Friction law of the plant (docs/model.md "Plant").
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FrictionKind {
-    /// Stick–slip with static μ_s while |x2| ≤ v_tol, kinetic μ_k otherwise (eq. 19 read physically).
-    Karnopp,
-    /// `−μ_k·m·g·sgn(x2)` always (eq. 17 literally).
-    Sign,
-}
-
-/// Where the FTSMC's σ takes the acceleration from (docs/model.md `accel`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum AccelSource {
-    /// The plant's true ẋ2 at that stage (σ is the paper's σ of eq. 7).
-    Plant,
-    /// The nominal model `f̂ − a·u` (ṡ = ŝ').
-    Model,
-}
-
-/// Which ṡ multiplies Φ in u̇ (docs/model.md `phi_sdot`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PhiSdot {
-    /// The nominal-model ŝ' printed in eq. 8.
-    Model,
-    /// The same ṡ that σ uses.
-    Sigma,
-}
-
-/// How the controller is evaluated by the integrator (docs/model.md "Integration").
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Mode {
-    /// At every RK3 stage, as Simulink's ode3 does.
-    Continuous,
-    /// Once per `control_period`, u held in between (the 10 ms rig).
-    Sampled,
-}
-
-macro_rules! choice_names {
-    ($ty:ident { $($variant:ident => $text:literal),+ $(,)? }) => {
-        impl $ty {
-            /// The option names, in the vocabulary's spelling.
-            pub const NAMES: &'static [&'static str] = &[$($text),+];
-            /// The option's name.
-            pub fn name(self) -> &'static str {
-                match self { $($ty::$variant => $text),+ }
-            }
-            /// Parse an option name; `param` names the parameter in the error.
-            pub fn parse(param: &str, text: &str) -> Result<Self, Error> {
-                match text {
-                    $($text => Ok($ty::$variant),)+
-                    _ => Err(Error::unknown_choice(param, text, Self::NAMES)),
-                }
-            }
+/// The error of refusing `name` for `why`, with the closest names or options suggested.
+pub fn set_error(name: &str, value: &Value, why: SetError) -> Error {
+    match why {
+        SetError::UnknownName => unknown_parameter(name),
+        SetError::OutOfRange(range) => {
+            let x = if let Value::Real(x) = value { *x } else { f64::NAN };
+            Error::out_of_range(name, x, range.describe())
         }
-    };
-}
-choice_names!(FrictionKind { Karnopp => "karnopp", Sign => "sign" });
-choice_names!(AccelSource { Plant => "plant", Model => "model" });
-choice_names!(PhiSdot { Model => "model", Sigma => "sigma" });
-choice_names!(Mode { Continuous => "continuous", Sampled => "sampled" });
-
-/// The controller's nominal mass at the paper's values, `m̂ = m_c + m_s/3` (eq. 18).
-pub const PAPER_M_HAT: f64 = 0.850 + 0.260 / 3.0;
-
-macro_rules! vocabulary {
-    (
-        reals { $( $rf:ident : $group:literal, $unit:literal, $range:ident, $default:expr, $doc:literal; )* }
-        choices { $( $cf:ident : $cty:ident, $cgroup:literal, $cdefault:expr, $cdoc:literal; )* }
-    ) => {
-        /// Every parameter of a closed-loop run, by its vocabulary name.
-        ///
-        /// [`Params::default`] is docs/model.md's defaults (noise on, no mass step);
-        /// [`PaperRun::params`] gives the four runs of the paper.
-        #[derive(Debug, Clone, PartialEq)]
-        pub struct Params {
-            $( #[doc = $doc] pub $rf: f64, )*
-            $( #[doc = $cdoc] pub $cf: $cty, )*
-        }
-
-        impl Default for Params {
-            fn default() -> Self {
-                Params { $( $rf: $default, )* $( $cf: $cdefault, )* }
-            }
-        }
-
-        /// The vocabulary, in docs/model.md's order: one entry per parameter.
-        pub const VOCABULARY: &[ParamSpec] = &[
-            $( ParamSpec { name: stringify!($rf), group: $group, unit: $unit, doc: $doc, kind: Kind::Real(Range::$range) }, )*
-            $( ParamSpec { name: stringify!($cf), group: $cgroup, unit: "-", doc: $cdoc, kind: Kind::Choice($cty::NAMES) }, )*
-        ];
-
-        impl Params {
-            /// Set one parameter by name, checking its type and range.
-            pub fn set(&mut self, name: &str, value: Value) -> Result<(), Error> {
-                match (name, value) {
-                    $( (stringify!($rf), Value::Real(x)) => {
-                        if !Range::$range.contains(x) {
-                            return Err(Error::out_of_range(name, x, Range::$range.describe()));
-                        }
-                        self.$rf = x;
-                    } )*
-                    $( (stringify!($cf), Value::Choice(text)) => { self.$cf = $cty::parse(name, &text)?; } )*
-                    $( (stringify!($rf), Value::Choice(text)) => {
-                        return Err(Error::WrongType { name: name.to_owned(), expected: "a number".into(), got: format!("{text:?}") });
-                    } )*
-                    $( (stringify!($cf), Value::Real(x)) => {
-                        return Err(Error::WrongType {
-                            name: name.to_owned(),
-                            expected: format!("one of {}", $cty::NAMES.join(", ")),
-                            got: format!("{x}"),
-                        });
-                    } )*
-                    _ => return Err(unknown_parameter(name)),
-                }
-                Ok(())
-            }
-
-            /// Read one parameter by name.
-            pub fn get(&self, name: &str) -> Result<Value, Error> {
-                match name {
-                    $( stringify!($rf) => Ok(Value::Real(self.$rf)), )*
-                    $( stringify!($cf) => Ok(Value::Choice(self.$cf.name().to_owned())), )*
-                    _ => Err(unknown_parameter(name)),
-                }
-            }
-
-            /// Check every parameter against its range (fields may have been set directly).
-            fn check_ranges(&self) -> Result<(), Error> {
-                $( if !Range::$range.contains(self.$rf) {
-                    return Err(Error::out_of_range(stringify!($rf), self.$rf, Range::$range.describe()));
-                } )*
-                Ok(())
-            }
-        }
-    };
-}
-
-vocabulary! {
-    reals {
-        m_c: "plant", "kg", Positive, 0.850, "cart mass (eq. 18)";
-        m_s: "plant", "kg", NonNegative, 0.260, "spring mass; one third of it moves with the cart (eq. 18)";
-        k: "plant", "N/m", Positive, 177.0, "spring stiffness (eq. 1)";
-        g: "plant", "m/s^2", NonNegative, 9.8, "gravitational acceleration (eq. 1), also used by the controller's model";
-        mu_s: "plant", "-", NonNegative, 0.24, "static friction coefficient (eq. 19)";
-        mu_k: "plant", "-", NonNegative, 0.11, "kinetic friction coefficient (eq. 19)";
-        v_tol: "plant", "m/s", NonNegative, 1e-4, "Karnopp stick band: |x2| <= v_tol counts as stuck";
-        dm: "mass step", "kg", Finite, 0.0, "mass added to the cart at t_m (1.5 kg in the paper's mass runs)";
-        t_m: "mass step", "s", Finite, 20.0, "time of the mass step";
-        d_amp: "disturbance", "N", Finite, 5.0, "amplitude A_d of the disturbance force A_d*sin(d_omega*t)";
-        d_omega: "disturbance", "rad/s", Finite, core::f64::consts::PI, "angular frequency of the disturbance force";
-        d_on: "disturbance", "s", Finite, 20.0, "time from which the disturbance acts";
-        r_amp: "reference", "m", Finite, 0.02, "reference amplitude A_r of x1d = A_r*sin(r_omega*t)";
-        r_omega: "reference", "rad/s", Finite, 1.0, "reference angular frequency";
-        noise_amp: "noise", "m (m/s)", NonNegative, 0.001, "measurement-noise amplitude a: n = a*sqrt(v)*N(0,1); 0 turns noise off";
-        noise_var: "noise", "-", NonNegative, 0.2, "variance v of the Gaussian measurement noise";
-        noise_period: "noise", "s", Positive, 0.01, "noise sample-and-hold period";
-        c1: "FTSMC", "1/s", Finite, 1.0, "sliding-surface gain on e1 (eq. 6)";
-        c2: "FTSMC", "-", NonZero, 0.05, "sliding-surface gain on e2 (eq. 6), c2 != 0";
-        lam: "FTSMC", "1/s", Positive, 10.0, "linear gain lambda of the fast terminal manifold (eq. 7)";
-        mu: "FTSMC", "m^(1-eta)*s^(eta-2)", Positive, 1.5, "terminal gain mu of eq. 7 (the paper's printed 'l = 1.5')";
-        eta: "FTSMC", "-", OpenUnit, 0.6, "terminal exponent eta of eqs. 7-8, 0 < eta < 1 (not printed; 3/5 assumed)";
-        kappa: "FTSMC", "m^(1-eta)*s^(2*eta-3)", Positive, 2.5, "gain kappa on sig(sigma, eta) (eq. 8)";
-        gamma: "FTSMC", "1/s", Positive, 5.5, "gain gamma on sigma (eq. 8)";
-        chi: "FTSMC", "m/s^3", NonNegative, 2.0, "switching gain chi on sgn(sigma) (eqs. 8-9; the paper's printed 'beta = 2')";
-        chi_phi: "FTSMC", "m/s^2", NonNegative, 0.0, "boundary layer of the chi term: chi*sat(sigma/chi_phi) for chi_phi > 0; 0 is the paper's chi*sgn(sigma)";
-        s_min: "FTSMC", "m/s", Positive, 1e-4, "clamp of |s| in Phi = lam + mu*eta*max(|s|, s_min)^(eta-1)";
-        m_hat: "controller's model", "kg", Positive, PAPER_M_HAT, "mass the controller assumes (m_c + m_s/3 at the paper's values)";
-        k_hat: "controller's model", "N/m", Positive, 177.0, "stiffness the controller assumes";
-        mu_hat: "controller's model", "-", NonNegative, 0.11, "friction coefficient the controller assumes";
-        kp: "PID", "1", Finite, 7.0, "proportional gain (u in m per m of error)";
-        ki: "PID", "1/s", Finite, 30.0, "integral gain";
-        kd: "PID", "s", Finite, 0.1, "derivative gain";
-        smc_lam: "SMC", "1/s", Positive, 20.0, "pole lambda of the surface s = e2 + lambda*e1 (a starting point, not a tuned design)";
-        smc_k: "SMC", "m/s^2", NonNegative, 5.0, "switching gain K on sat(s/phi): must exceed the perturbation bound D (a starting point)";
-        smc_phi: "SMC", "m/s", NonNegative, 0.05, "boundary-layer half-width phi on s; 0 means sgn (RK3 needs phi > h*K/2.5)";
-        ntsmc_beta: "NTSMC", "m^(rho-1)*s^(-rho)", Positive, 10.0, "beta of the surface s = e1 + (1/beta)*sig(e2, rho) (a starting point, not a tuned design)";
-        ntsmc_rho: "NTSMC", "-", OneToTwo, 5.0 / 3.0, "exponent rho = p/q of e2 in s, 1 < rho < 2";
-        ntsmc_k: "NTSMC", "m/s^2", NonNegative, 5.0, "switching gain K on sat(s/phi): must exceed the perturbation bound D (a starting point)";
-        ntsmc_phi: "NTSMC", "m", NonNegative, 0.002, "boundary-layer half-width phi on s; 0 means sgn";
-        sta_lam: "STA", "1/s", Positive, 20.0, "pole lambda of the surface s = e2 + lambda*e1 (a starting point, not a tuned design)";
-        sta_k1: "STA", "m^(1/2)/s^(3/2)", Positive, 10.0, "gain k1 on sig(s, 1/2) of the super-twisting law";
-        sta_k2: "STA", "m/s^3", NonNegative, 70.0, "gain k2 of w-dot = k2*sgn(s); sufficient (Moreno-Osorio): k2 > 3L + 2L^2/k1^2 for |Delta-dot| <= L";
-        h: "integration", "s", Positive, 0.01, "fixed step of the RK3 (Bogacki-Shampine) integrator";
-        t_end: "integration", "s", Positive, 40.0, "horizon; the run takes ceil(t_end/h) steps";
-        control_period: "integration", "s", Positive, 0.01, "controller period in sampled mode (a multiple of h)";
-        x1_max: "integration", "m", Positive, 1.0, "a run whose |x1| exceeds this ends early as diverged";
-        x1_0: "initial state", "m", Finite, 0.0, "initial position x1(0)";
-        x2_0: "initial state", "m/s", Finite, 0.0, "initial velocity x2(0)";
-        t_event: "metrics", "s", Finite, 20.0, "splits the error metrics into [0, t_event) and [t_event, t_end]";
-        sigma_band: "metrics", "m/s^2", Positive, 0.05, "band eps: sigma_settle is the time after which |sigma| <= eps";
-        s_band: "metrics", "m/s", Positive, 0.005, "band: s_settle is the time after which |s| <= s_band";
+        SetError::UnknownChoice(options) => Error::unknown_choice(name, &value_text(value), options),
+        SetError::WrongType(kind) => Error::WrongType {
+            name: name.to_owned(),
+            expected: match kind {
+                Kind::Real(_) => "a number".into(),
+                Kind::Choice(options) => format!("one of {}", options.join(", ")),
+            },
+            got: value_text(value),
+        },
     }
-    choices {
-        friction: FrictionKind, "plant", FrictionKind::Karnopp, "friction law: karnopp (stick-slip, default) or sign (eq. 17 literally)";
-        accel: AccelSource, "FTSMC reading", AccelSource::Plant, "acceleration in sigma's s-dot: plant (true x2-dot) or model (f_hat - a*u)";
-        phi_sdot: PhiSdot, "FTSMC reading", PhiSdot::Model, "s-dot multiplying Phi in u-dot: model (eq. 8 as printed) or sigma (the one sigma uses)";
-        mode: Mode, "integration", Mode::Continuous, "controller evaluation: continuous (every RK3 stage) or sampled (every control_period, u held)";
+}
+
+fn value_text(value: &Value) -> String {
+    match value {
+        Value::Real(x) => format!("{x}"),
+        Value::Choice(text) => format!("{text:?}"),
     }
 }
 
@@ -303,128 +48,62 @@ fn unknown_parameter(name: &str) -> Error {
     Error::unknown_parameter(name, &known)
 }
 
-/// Index of the noise sample held at time `t`: `⌊t/period + 10⁻⁹⌋` (docs/model.md "Measurement";
-/// the 10⁻⁹ absorbs round-off of `n·h` at sample boundaries).
-#[inline]
-pub fn sample_index(t: f64, period: f64) -> usize {
-    (t / period + 1e-9).floor().max(0.0) as usize
+/// The error of an [`Invalid`] parameter: its name, value and what it must be, in words.
+pub fn invalid_error(invalid: Invalid) -> Error {
+    let Invalid { name, value, allowed } = invalid;
+    let allowed = match allowed {
+        Allowed::Range(range) => range.describe().to_owned(),
+        Allowed::MassAfterStep(bound) => format!("dm > -(m_c + m_s/3) = {bound} (the mass after the step must stay > 0)"),
+        Allowed::AtMostHorizon(t_end) => format!("0 < h <= t_end = {t_end}"),
+        Allowed::MaxSteps(bound) => format!("h >= t_end/{MAX_STEPS:e} = {bound} (at most {MAX_STEPS:e} steps per run)"),
+        Allowed::MaxNoiseSamples(bound) => {
+            format!("noise_period >= t_end/{MAX_STEPS:e} = {bound} (at most {MAX_STEPS:e} noise samples per run)")
+        }
+        Allowed::MultipleOfStep(h) => format!("a whole multiple of h = {h} in sampled mode"),
+    };
+    Error::out_of_range(name, value, allowed)
 }
 
-/// Largest number of integration steps a run may take (guards against absurd requests).
-pub const MAX_STEPS: f64 = 1e8;
+/// Setting, reading and checking [`Params`] by name, with errors that name the parameter.
+pub trait Vocabulary {
+    /// Set one parameter by name, checking its type and range.
+    fn set(&mut self, name: &str, value: Value) -> Result<(), Error>;
+    /// Read one parameter by name.
+    fn get(&self, name: &str) -> Result<Value, Error>;
+    /// Check every range and the constraints that tie parameters together ([`Params::check`]).
+    fn validate(&self) -> Result<(), Error>;
+}
 
-impl Params {
-    /// Cart mass seen by the plant before the mass step, `m_c + m_s/3` (eq. 18).
-    pub fn mass0(&self) -> f64 {
-        self.m_c + self.m_s / 3.0
+impl Vocabulary for Params {
+    fn set(&mut self, name: &str, value: Value) -> Result<(), Error> {
+        let set = match &value {
+            Value::Real(x) => self.set_real(name, *x),
+            Value::Choice(text) => self.set_choice(name, text),
+        };
+        set.map_err(|why| set_error(name, &value, why))
     }
 
-    /// Number of integration steps, `ceil(t_end/h)` (a 1e-12 relative slack absorbs round-off).
-    pub fn n_steps(&self) -> usize {
-        (self.t_end / self.h * (1.0 - 1e-12)).ceil().max(1.0) as usize
+    fn get(&self, name: &str) -> Result<Value, Error> {
+        if let Some(x) = self.real(name) {
+            return Ok(Value::Real(x));
+        }
+        self.choice(name).map(|text| Value::Choice(text.to_owned())).ok_or_else(|| unknown_parameter(name))
     }
 
-    /// The measurement noise's standard deviation `noise_amp·√noise_var` (docs/model.md
-    /// "Measurement"); 0 means noise off.
-    pub fn noise_scale(&self) -> f64 {
-        self.noise_amp * self.noise_var.sqrt()
-    }
-
-    /// Number of noise samples a run touches: one per `noise_period` over `[0, n_steps·h]`.
-    pub fn n_noise_samples(&self) -> usize {
-        sample_index(self.n_steps() as f64 * self.h, self.noise_period) + 1
-    }
-
-    /// Integration steps per control period in sampled mode.
-    pub fn steps_per_control(&self) -> usize {
-        (self.control_period / self.h).round().max(1.0) as usize
-    }
-
-    /// Check every range and the constraints that tie parameters together.
-    pub fn validate(&self) -> Result<(), Error> {
-        self.check_ranges()?;
-        if self.mass0() + self.dm <= 0.0 {
-            return Err(Error::out_of_range(
-                "dm",
-                self.dm,
-                format!("dm > -(m_c + m_s/3) = {} (the mass after the step must stay > 0)", -self.mass0()),
-            ));
-        }
-        if self.h > self.t_end {
-            return Err(Error::out_of_range("h", self.h, format!("0 < h <= t_end = {}", self.t_end)));
-        }
-        let steps = (self.t_end / self.h).ceil();
-        if steps > MAX_STEPS {
-            return Err(Error::out_of_range(
-                "h",
-                self.h,
-                format!("h >= t_end/{MAX_STEPS:e} = {} (at most {MAX_STEPS:e} steps per run)", self.t_end / MAX_STEPS),
-            ));
-        }
-        // One noise sample per noise_period is drawn (and, in `simulate`, kept): bound them like the steps.
-        if (self.n_steps() as f64 * self.h / self.noise_period).floor() >= MAX_STEPS {
-            return Err(Error::out_of_range(
-                "noise_period",
-                self.noise_period,
-                format!("noise_period >= t_end/{MAX_STEPS:e} = {} (at most {MAX_STEPS:e} noise samples per run)", self.t_end / MAX_STEPS),
-            ));
-        }
-        if self.mode == Mode::Sampled {
-            let ratio = self.control_period / self.h;
-            if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-6 * ratio {
-                return Err(Error::out_of_range(
-                    "control_period",
-                    self.control_period,
-                    format!("a whole multiple of h = {} in sampled mode", self.h),
-                ));
-            }
-        }
-        Ok(())
+    fn validate(&self) -> Result<(), Error> {
+        self.check().map_err(invalid_error)
     }
 }
 
-/// The four runs of the paper (docs/model.md, "The paper's runs").
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PaperRun {
-    /// Figs. 2–3: no noise, disturbance from 20 s.
-    Nominal,
-    /// Figs. 4–5: noise, disturbance from 20 s.
-    Noisy,
-    /// Figs. 6–7: noise, disturbance from 20 s, +1.5 kg at 20 s.
-    NoisyMass,
-    /// Figs. 9–10: noise, no disturbance, +1.5 kg at 20 s (the rig).
-    Experiment,
+/// Parsing a [`Choice`] with an error that names the parameter and suggests the closest options.
+pub trait ParseChoice: Sized {
+    /// The option named `text`; `param` names the parameter in the error.
+    fn parse(param: &str, text: &str) -> Result<Self, Error>;
 }
 
-choice_names!(PaperRun { Nominal => "nominal", Noisy => "noisy", NoisyMass => "noisy_mass", Experiment => "experiment" });
-
-impl PaperRun {
-    /// Every run, in the paper's order.
-    pub const ALL: [PaperRun; 4] = [PaperRun::Nominal, PaperRun::Noisy, PaperRun::NoisyMass, PaperRun::Experiment];
-
-    /// The run's parameters: docs/model.md's defaults with the run's noise, disturbance and Δm.
-    pub fn params(self) -> Params {
-        let mut p = Params::default();
-        match self {
-            PaperRun::Nominal => p.noise_amp = 0.0,
-            PaperRun::Noisy => {}
-            PaperRun::NoisyMass => p.dm = 1.5,
-            PaperRun::Experiment => {
-                p.d_amp = 0.0;
-                p.dm = 1.5;
-            }
-        }
-        p
-    }
-
-    /// The paper's figure numbers for (states, control and sliding variables).
-    pub fn figures(self) -> (u32, u32) {
-        match self {
-            PaperRun::Nominal => (2, 3),
-            PaperRun::Noisy => (4, 5),
-            PaperRun::NoisyMass => (6, 7),
-            PaperRun::Experiment => (9, 10),
-        }
+impl<C: Choice> ParseChoice for C {
+    fn parse(param: &str, text: &str) -> Result<Self, Error> {
+        C::from_name(text).ok_or_else(|| Error::unknown_choice(param, text, C::NAMES))
     }
 }
 
@@ -433,16 +112,13 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_name_round_trips_and_defaults_are_valid() {
+    fn every_name_round_trips_through_values() {
         let mut p = Params::default();
         p.validate().unwrap();
         for spec in VOCABULARY {
             let v = p.get(spec.name).unwrap();
             p.set(spec.name, v.clone()).unwrap();
             assert_eq!(p.get(spec.name).unwrap(), v);
-        }
-        for run in PaperRun::ALL {
-            run.params().validate().unwrap();
         }
     }
 
@@ -460,25 +136,9 @@ mod tests {
         assert!(matches!(err, Error::UnknownParameter { .. }));
         let err = p.set("friction", Value::Real(1.0)).unwrap_err();
         assert!(matches!(err, Error::WrongType { .. }));
+        let err = p.set("c1", Value::Choice("karnopp".into())).unwrap_err();
+        assert!(matches!(err, Error::WrongType { .. }), "{err}");
         p.dm = -2.0;
         assert_eq!(p.validate().unwrap_err().parameter(), "dm");
-    }
-
-    #[test]
-    fn sample_index_is_robust_at_boundaries() {
-        for n in 0..5000usize {
-            assert_eq!(sample_index(n as f64 * 0.01, 0.01), n);
-            assert_eq!(sample_index(n as f64 * 0.01 + 0.0075, 0.01), n);
-        }
-    }
-
-    #[test]
-    fn step_counts() {
-        let p = Params::default();
-        assert_eq!(p.n_steps(), 4000);
-        assert_eq!(p.n_noise_samples(), 4001);
-        let mut q = p.clone();
-        q.h = 0.003;
-        assert_eq!(q.n_steps(), 13334);
     }
 }

@@ -1,19 +1,24 @@
-//! The crate reads bottom-up: no module imports from a module above it
-//! (math → lanes → params → {plant, friction, reference, controller, noise, metrics,
-//! grid, ...} → simulate → sweep). Each `crate::X` path in a module's source must name a
-//! module of a lower layer (or its own); a new module must be given its layer here.
+//! The crates read bottom-up: no module imports from a module above it. `ftsmc-laws`
+//! (no std): math → lanes → params → {reference, friction} → {plant, controller} → step;
+//! `ftsmc-core` on it: lanes → params → {noise, metrics, grid, ...} → simulate → sweep.
+//! Each `crate::X` path in a module's source must name a module of a lower layer (or its
+//! own); a new module must be given its layer here.
 
 use std::path::Path;
 
-/// The layers, bottom first; a module may use the modules of its own and lower layers'
-/// (modules of one layer may use each other only where listed in `SAME_LAYER`).
+/// The layers of `ftsmc-laws`, bottom first.
+const LAWS_LAYERS: &[&[&str]] = &[&["math"], &["lanes"], &["params"], &["reference", "friction"], &["plant", "controller"], &["step"]];
+
+/// The layers of `ftsmc-core`, bottom first; a module may use the modules of its own and lower layers'
+/// (modules of one layer may use each other only where listed in `SAME_LAYER`). The modules it
+/// re-exports from `ftsmc-laws` keep their layers.
 const LAYERS: &[&[&str]] = &[
     &["error"],
     &["math"],
     &["lanes", "integrator"],
     &["params"],
     &["reference", "friction", "noise", "metrics", "grid", "analytic", "theory"],
-    &["plant", "controller"],
+    &["plant", "controller", "step"],
     &["simulate"],
     &["sweep"],
 ];
@@ -21,28 +26,38 @@ const LAYERS: &[&[&str]] = &[
 /// Allowed uses within one layer: (user, used).
 const SAME_LAYER: &[(&str, &str)] = &[("lanes", "integrator"), ("integrator", "lanes"), ("grid", "integrator")];
 
-fn layer_of(module: &str) -> usize {
-    LAYERS.iter().position(|l| l.contains(&module)).unwrap_or_else(|| panic!("module `{module}` has no layer in tests/layers.rs"))
+fn layer_of(layers: &[&[&str]], module: &str) -> usize {
+    layers.iter().position(|l| l.contains(&module)).unwrap_or_else(|| panic!("module `{module}` has no layer in tests/layers.rs"))
 }
 
 #[test]
 fn no_module_imports_from_a_module_above_it() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    check(&Path::new(env!("CARGO_MANIFEST_DIR")).join("src"), LAYERS, 40);
+}
+
+#[test]
+fn no_module_of_the_laws_imports_from_a_module_above_it() {
+    check(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../ftsmc-laws/src"), LAWS_LAYERS, 30);
+}
+
+fn check(src: &Path, layers: &[&[&str]], at_least: usize) {
     let mut checked = 0;
     let mut violations = Vec::new();
-    for entry in walk(&src) {
-        let rel = entry.strip_prefix(&src).unwrap().to_string_lossy().into_owned();
+    for entry in walk(src) {
+        let rel = entry.strip_prefix(src).unwrap().to_string_lossy().into_owned();
         if rel == "lib.rs" {
             continue;
         }
         let module = rel.split(['/', '.']).next().unwrap().to_owned();
-        let own = layer_of(&module);
+        let own = layer_of(layers, &module);
         let text = std::fs::read_to_string(&entry).unwrap();
         for (n, line) in text.lines().enumerate() {
             let code = line.split("//").next().unwrap();
             for (at, _) in code.match_indices("crate::") {
                 let used: String = code[at + 7..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
-                if used.is_empty() || used == module {
+                // A macro exported at the crate root (`$crate::choice_names!`) is not a module.
+                let is_macro = code[at + 7 + used.len()..].starts_with('!');
+                if used.is_empty() || used == module || is_macro {
                     continue;
                 }
                 // A name re-exported at the crate root (`crate::Error`, ...) is a type, not a module.
@@ -53,14 +68,14 @@ fn no_module_imports_from_a_module_above_it() {
                     continue;
                 }
                 checked += 1;
-                let theirs = layer_of(&used);
+                let theirs = layer_of(layers, &used);
                 if theirs > own || (theirs == own && !SAME_LAYER.contains(&(module.as_str(), used.as_str()))) {
                     violations.push(format!("{rel}:{}: `{module}` (layer {own}) uses `{used}` (layer {theirs})", n + 1));
                 }
             }
         }
     }
-    assert!(checked > 50, "the check read the crate's imports ({checked})");
+    assert!(checked > at_least, "the check read the crate's imports ({checked})");
     assert!(violations.is_empty(), "imports that point up or sideways:\n{}", violations.join("\n"));
 }
 

@@ -5,6 +5,7 @@
 //! shares between the controllers it compares.
 
 use ftsmc_core::lanes::SimdLevel;
+use ftsmc_core::params::Vocabulary;
 use ftsmc_core::simulate::{run_batch_at, run_with, NoiseInput};
 use ftsmc_core::{ControllerKind, PaperRun, Params, Value};
 

@@ -8,7 +8,7 @@ use crate::grid::TimeGrid;
 use crate::lanes::{F64x8, Pair, Real, SimdLevel};
 use crate::metrics::Metrics;
 use crate::noise::NoiseLanes;
-use crate::params::Params;
+use crate::params::{Params, Vocabulary};
 
 use super::closed_loop::dispatch;
 use super::{noise_source, NoiseInput, Recorder, Status, StopFlag};

@@ -226,6 +226,9 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
                     sigma,
                     accel: ev.accel.lane(i),
                     z: y[2].lane(i),
+                    // The very sum `Measurement::new` forms: the value the law read.
+                    x1m: (y[0] + cl.noise[0]).lane(i),
+                    x2m: (y[1] + cl.noise[1]).lane(i),
                 });
             }
         }

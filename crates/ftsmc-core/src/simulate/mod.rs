@@ -14,20 +14,23 @@
 //! AVX-512) — with, per lane, the very operations of the `f64` path.
 //!
 //! This module holds the single run and its recorders; [`closed_loop`] the loop itself,
-//! written once; [`batch`] the batch path and its dispatch by SIMD level.
+//! written once; [`batch`] the batch path and its dispatch by SIMD level; [`held`] the plant
+//! alone with its input held, for loops closed outside the simulator.
 
 mod batch;
 mod closed_loop;
+mod held;
 
 pub use batch::{run_batch, run_batch_at, BatchKey};
 pub use closed_loop::State;
+pub use held::{plant_parameters, plant_reads, HeldInputPlant};
 
 use crate::controller::ControllerKind;
 use crate::error::Error;
 use crate::lanes::SimdLevel;
 use crate::metrics::Metrics;
 use crate::noise::{NoiseLanes, NoiseSource};
-use crate::params::Params;
+use crate::params::{Params, Vocabulary};
 use crate::reference::ReferenceSample;
 
 /// How a run ended.
@@ -88,6 +91,11 @@ pub struct Sample {
     pub accel: f64,
     /// The controller's state z (the FTSMC's u, the PID's ∫e1 dt, the STA's w; 0 for a static law).
     pub z: f64,
+    /// Measured position `x1m = x1 + n1` at the step's start (m): in sampled mode, at a
+    /// control instant, what the law read.
+    pub x1m: f64,
+    /// Measured velocity `x2m = x2 + n2` at the step's start (m/s).
+    pub x2m: f64,
 }
 
 /// Receives a run's samples as they are produced.
@@ -140,6 +148,10 @@ pub struct Trajectory {
     pub accel: Vec<f64>,
     /// The controller's state z (see [`Sample::z`]).
     pub z: Vec<f64>,
+    /// Measured position (see [`Sample::x1m`]).
+    pub x1m: Vec<f64>,
+    /// Measured velocity (m/s).
+    pub x2m: Vec<f64>,
     /// Noise samples `(n1, n2)`, one per `noise_period` (empty when noise is off).
     pub noise: Vec<[f64; 2]>,
 }
@@ -160,6 +172,8 @@ impl Trajectory {
             sigma: v(),
             accel: v(),
             z: v(),
+            x1m: v(),
+            x2m: v(),
             noise: Vec::new(),
         }
     }
@@ -178,6 +192,8 @@ impl Recorder for Trajectory {
         self.sigma.push(p.sigma);
         self.accel.push(p.accel);
         self.z.push(p.z);
+        self.x1m.push(p.x1m);
+        self.x2m.push(p.x2m);
     }
 
     fn record_noise(&mut self, _k: usize, n: [f64; 2]) {

@@ -27,7 +27,7 @@ use crate::grid::TimeGrid;
 use crate::lanes::SimdLevel;
 use crate::metrics::Metrics;
 use crate::noise::standard_normals;
-use crate::params::{Params, Value};
+use crate::params::{Params, Value, Vocabulary};
 use crate::simulate::{run_batch_at, run_with, BatchKey, NoiseInput, Status};
 
 pub use spec::{Axis, AxisSpec, AxisValue, ControllerSpec, InstanceSpec, SpecValue, SweepSpec, MAX_RUNS};

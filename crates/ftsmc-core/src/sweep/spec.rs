@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControllerInstance, ControllerKind};
 use crate::error::Error;
-use crate::params::{Kind, PaperRun, ParamSpec, Params, Range, Value, VOCABULARY};
+use crate::params::{Kind, PaperRun, ParamSpec, Params, ParseChoice, Range, Value, Vocabulary, VOCABULARY};
 
 use super::{sampling, Sweep};
 use crate::lanes::SimdLevel;

@@ -15,7 +15,7 @@
 //! `ρ/(ρ−1)·β^(−1/ρ)·|e1(t_r)|^(1−1/ρ)`.
 
 use super::nominal::NominalModel;
-use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
+use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate, MAX_TERMS};
 use crate::lanes::{per_lane, Real};
 use crate::params::Params;
 
@@ -48,6 +48,7 @@ impl<T> Ntsmc<T> {
         group: "NTSMC",
         // The layer's pole, −(ρ/β)|e2|^(ρ−1)·K/φ, depends on e2; it is not a fixed rate.
         step_rate: |_| None::<StepRate>,
+        terms: &["f_hat"],
     };
 }
 
@@ -84,5 +85,11 @@ impl<T: Real> ControlLaw<T> for Ntsmc<T> {
     #[inline(always)]
     fn rates(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> ControlRates<T> {
         ControlRates { z_dot: T::splat(0.0), s: self.surface(m), sigma: T::splat(f64::NAN) }
+    }
+
+    /// `f̂`, the nominal model's acceleration at u = 0.
+    fn log_terms(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+        let nan = T::splat(f64::NAN);
+        [self.model.f_hat(m), nan, nan, nan, nan, nan]
     }
 }

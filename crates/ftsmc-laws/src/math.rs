@@ -38,12 +38,44 @@ const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10; // ln 2 − LN2_HI
 /// The exact product `a·b = hi + lo`: `lo = fma(a, b, −hi)`.
 ///
 /// A fused multiply-add rounds once, so `lo` is the exact error of `hi` (no overflow
-/// here) on every machine: with the FMA instruction where the code is compiled for it
-/// (the AVX2 batch path), through the correctly rounded libm `fma` elsewhere.
+/// here) on every machine ([`fma`]).
 #[inline(always)]
 fn two_product(a: f64, b: f64) -> (f64, f64) {
     let p = a * b;
-    (p, a.mul_add(b, -p))
+    (p, fma(a, b, -p))
+}
+
+/// `a·b + c` rounded once (IEEE 754 fused multiply-add), the same bits on every path.
+///
+/// With the `std` feature (the simulator's build) this is `f64::mul_add`, which LLVM emits
+/// as the FMA instruction inside the AVX2 batch path's `#[target_feature]` functions and as
+/// the C library's correctly rounded `fma` elsewhere. Without `std` it is libm's correctly
+/// rounded `fma`, which is chosen when the crate is compiled and so cannot use FMA in those
+/// functions alone. Both round once: the value is the same.
+#[inline(always)]
+pub fn fma(a: f64, b: f64, c: f64) -> f64 {
+    #[cfg(any(test, feature = "std"))]
+    {
+        a.mul_add(b, c)
+    }
+    #[cfg(not(any(test, feature = "std")))]
+    {
+        libm::fma(a, b, c)
+    }
+}
+
+/// `√x`, correctly rounded (IEEE 754): `f64::sqrt` with `std` (which vectorises in the
+/// batch path), libm's `sqrt` without; the same value.
+#[inline(always)]
+pub fn sqrt(x: f64) -> f64 {
+    #[cfg(any(test, feature = "std"))]
+    {
+        x.sqrt()
+    }
+    #[cfg(not(any(test, feature = "std")))]
+    {
+        libm::sqrt(x)
+    }
 }
 
 /// `ln m` for `m ∈ [√½, √2)`: `2·atanh(f)`, `f = (m−1)/(m+1)`, by its Taylor series to f²³

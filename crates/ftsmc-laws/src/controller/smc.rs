@@ -14,7 +14,7 @@
 //! must stay inside RK3's stability interval.
 
 use super::nominal::NominalModel;
-use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
+use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate, MAX_TERMS};
 use crate::lanes::{per_lane, Real};
 use crate::params::Params;
 
@@ -41,8 +41,14 @@ impl<T> Smc<T> {
         group: "SMC",
         step_rate: |p| {
             let layer = if p.smc_phi > 0.0 { p.smc_k / p.smc_phi } else { 0.0 };
-            Some(StepRate { rate: p.smc_lam + layer, terms: format!("smc_lam + smc_k/smc_phi = {:.4e} + {layer:.4e}", p.smc_lam) })
+            Some(StepRate {
+                rate: p.smc_lam + layer,
+                formula: "smc_lam + smc_k/smc_phi",
+                shape: "{} + {}",
+                terms: [p.smc_lam, layer, 0.0, 0.0],
+            })
         },
+        terms: &["f_hat"],
     };
 }
 
@@ -76,5 +82,11 @@ impl<T: Real> ControlLaw<T> for Smc<T> {
     #[inline(always)]
     fn rates(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> ControlRates<T> {
         ControlRates { z_dot: T::splat(0.0), s: self.surface(m), sigma: T::splat(f64::NAN) }
+    }
+
+    /// `f̂`, the nominal model's acceleration at u = 0.
+    fn log_terms(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+        let nan = T::splat(f64::NAN);
+        [self.model.f_hat(m), nan, nan, nan, nan, nan]
     }
 }

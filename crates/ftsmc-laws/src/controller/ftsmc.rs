@@ -1,7 +1,7 @@
 //! The fast terminal sliding mode controller of Theorem 1 (eqs. 6–8), as pinned
 //! by docs/model.md "FTSMC".
 
-use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
+use super::{switching, ControlLaw, ControlRates, LawInfo, Measurement, StepRate, MAX_TERMS};
 use crate::lanes::{per_lane, Real};
 use crate::math::{pow, pow_kernel};
 use crate::params::{AccelSource, Params, PhiSdot};
@@ -112,6 +112,7 @@ impl<T> Ftsmc<T> {
         state: "u itself, driven by u-dot of eq. 8 (u(0) = 0)",
         group: "FTSMC",
         step_rate,
+        terms: &["f_hat", "e2_hat", "s_dot_model", "s_dot", "phi", "u_dot"],
     };
 }
 
@@ -126,13 +127,17 @@ pub fn step_rate(p: &Params) -> Option<StepRate> {
         let layer = p.gamma + p.chi / p.chi_phi;
         return Some(StepRate {
             rate: base.max(layer),
-            terms: format!(
-                "max(|c1/c2| + lam + mu*eta*s_min^(eta-1), gamma + chi/chi_phi) = max({surface:.4e} + {:.4e} + {clamp:.4e}, {layer:.4e})",
-                p.lam
-            ),
+            formula: "max(|c1/c2| + lam + mu*eta*s_min^(eta-1), gamma + chi/chi_phi)",
+            shape: "max({} + {} + {}, {})",
+            terms: [surface, p.lam, clamp, layer],
         });
     }
-    Some(StepRate { rate: base, terms: format!("|c1/c2| + lam + mu*eta*s_min^(eta-1) = {surface:.4e} + {:.4e} + {clamp:.4e}", p.lam) })
+    Some(StepRate {
+        rate: base,
+        formula: "|c1/c2| + lam + mu*eta*s_min^(eta-1)",
+        shape: "{} + {} + {}",
+        terms: [surface, p.lam, clamp, 0.0],
+    })
 }
 
 impl<T: Real> ControlLaw<T> for Ftsmc<T> {
@@ -169,5 +174,15 @@ impl<T: Real> ControlLaw<T> for Ftsmc<T> {
     fn rates(&self, _z: T, u: T, m: &Measurement<T>, true_accel: T) -> ControlRates<T> {
         let t = self.terms(u, m, true_accel);
         ControlRates { z_dot: t.u_dot, s: t.s, sigma: t.sigma }
+    }
+
+    fn needs_true_accel(&self) -> bool {
+        self.accel == AccelSource::Plant
+    }
+
+    /// `f̂, ê2, ŝ', ṡ, Φ, u̇` ([`FtsmcTerms`]).
+    fn log_terms(&self, _z: T, u: T, m: &Measurement<T>, true_accel: T) -> [T; MAX_TERMS] {
+        let t = self.terms(u, m, true_accel);
+        [t.f_hat, t.e2_hat, t.s_dot_model, t.s_dot, t.phi, t.u_dot]
     }
 }

@@ -37,9 +37,8 @@ pub use pid::Pid;
 pub use smc::Smc;
 pub use sta::SuperTwisting;
 
-use crate::error::Error;
 use crate::lanes::Real;
-use crate::params::{Params, Value};
+use crate::params::Params;
 use crate::reference::ReferenceSample;
 
 /// The switching function of a boundary layer of half-width `phi`: `sat(x/φ)` for φ > 0, and
@@ -70,9 +69,18 @@ impl<T: Real> Measurement<T> {
     #[inline(always)]
     pub fn new(x1: T, x2: T, n: [T; 2], reference: ReferenceSample<T>) -> Self {
         let (x1m, x2m) = (x1 + n[0], x2 + n[1]);
+        Measurement::measured(x1m, x2m, reference)
+    }
+
+    /// The measurement `(x1m, x2m)` as a sensor gives it, against `reference`.
+    #[inline(always)]
+    pub fn measured(x1m: T, x2m: T, reference: ReferenceSample<T>) -> Self {
         Measurement { x1m, x2m, e1: x1m - reference.x1d, e2: x2m - reference.x2d, reference }
     }
 }
+
+/// How many internal terms a law may log at most ([`ControlLaw::log_terms`]).
+pub const MAX_TERMS: usize = 6;
 
 /// The controller state's rate and the sliding variables at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -102,32 +110,17 @@ pub trait ControlLaw<T: Real>: Sized {
     /// The state's rate and sliding variables, given the output `u` it produced
     /// and the plant's true acceleration `true_accel` under that `u`.
     fn rates(&self, z: T, u: T, m: &Measurement<T>, true_accel: T) -> ControlRates<T>;
-}
 
-/// A controller as a sweep compares it: a law with its own parameter overrides, under a
-/// name (a law by its name alone is the instance with no overrides).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ControllerInstance {
-    /// Its name (the `controller` column of its rows).
-    pub name: String,
-    /// The law.
-    pub law: ControllerKind,
-    /// Its overrides of the base configuration, in name order.
-    pub set: Vec<(String, Value)>,
-}
-
-impl ControllerInstance {
-    /// The law `law` with the base configuration's gains, named after it.
-    pub fn law(law: ControllerKind) -> Self {
-        ControllerInstance { name: law.name().to_owned(), law, set: Vec::new() }
+    /// Whether [`ControlLaw::rates`] reads `true_accel` (a controller on a rig must then
+    /// measure the acceleration; the FTSMC with `accel = "plant"`).
+    fn needs_true_accel(&self) -> bool {
+        false
     }
 
-    /// Apply the instance's overrides to `p`.
-    pub fn apply(&self, p: &mut Params) -> Result<(), Error> {
-        for (name, value) in &self.set {
-            p.set(name, value.clone())?;
-        }
-        Ok(())
+    /// The law's internal terms at one instant, for logging, in the order of
+    /// [`LawInfo::terms`]; the slots past them are NaN.
+    fn log_terms(&self, _z: T, _u: T, _m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+        [T::splat(f64::NAN); MAX_TERMS]
     }
 }
 
@@ -146,18 +139,39 @@ pub struct LawInfo {
     pub group: &'static str,
     /// The largest rate (1/s) of the closed loop's fast dynamics the gains of `p` imply, and
     /// the formula with its terms' values: `h` times it must stay inside explicit RK3's
-    /// stability interval ([`crate::integrator::RK3_STABILITY_LIMIT`]). `None` when the
+    /// stability interval (ftsmc-core's `integrator::RK3_STABILITY_LIMIT`). `None` when the
     /// law adds no such rate.
     pub step_rate: fn(&Params) -> Option<StepRate>,
+    /// The names of its internal terms ([`ControlLaw::log_terms`]), at most [`MAX_TERMS`].
+    pub terms: &'static [&'static str],
 }
 
 /// The fastest rate of a law's dynamics under given gains ([`LawInfo::step_rate`]).
-#[derive(Debug, Clone, PartialEq)]
+///
+/// It displays as its formula with its terms' values, e.g.
+/// `|c1/c2| + lam + mu*eta*s_min^(eta-1) = 2.0000e1 + 1.0000e1 + 3.5830e1`.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepRate {
     /// The rate (1/s).
     pub rate: f64,
-    /// The formula with its terms' values, e.g. `|c1/c2| + lam + mu*eta*s_min^(eta-1) = 20 + 10 + 35.8`.
-    pub terms: String,
+    /// The formula, in the vocabulary's names.
+    pub formula: &'static str,
+    /// The formula's shape in its terms, each term a `{}`: `{} + {}`, `max({} + {}, {})`.
+    pub shape: &'static str,
+    /// The terms' values, in the shape's order (only the first as many as the shape has `{}`).
+    pub terms: [f64; 4],
+}
+
+impl core::fmt::Display for StepRate {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{} = ", self.formula)?;
+        let mut pieces = self.shape.split("{}");
+        f.write_str(pieces.next().unwrap_or(""))?;
+        for (piece, value) in pieces.zip(self.terms) {
+            write!(f, "{value:.4e}{piece}")?;
+        }
+        Ok(())
+    }
 }
 
 /// Runs a generic computation with the law a [`ControllerKind`] names: the one arm of the
@@ -180,24 +194,11 @@ macro_rules! laws {
             $( #[doc = concat!("`", $name, "`: see [`", stringify!($law), "`].")] $variant, )+
         }
 
+        $crate::choice_names!(ControllerKind { $($variant => $name),+ });
+
         impl ControllerKind {
             /// Every law, in the table's order.
             pub const ALL: &'static [ControllerKind] = &[$(ControllerKind::$variant),+];
-            /// The laws' names, in the table's order.
-            pub const NAMES: &'static [&'static str] = &[$($name),+];
-
-            /// The law's name.
-            pub fn name(self) -> &'static str {
-                match self { $(ControllerKind::$variant => $name),+ }
-            }
-
-            /// Parse a law's name; `param` names the parameter in the error.
-            pub fn parse(param: &str, text: &str) -> Result<Self, $crate::Error> {
-                match text {
-                    $($name => Ok(ControllerKind::$variant),)+
-                    _ => Err($crate::Error::unknown_choice(param, text, Self::NAMES)),
-                }
-            }
 
             /// What the law is.
             pub fn info(self) -> &'static LawInfo {
@@ -208,6 +209,53 @@ macro_rules! laws {
             #[inline(always)]
             pub fn with_law<T: Real, V: WithLaw<T>>(self, ps: &[Params], v: V) -> V::Output {
                 match self { $(ControllerKind::$variant => v.call($law::<T>::from_params(ps))),+ }
+            }
+        }
+
+        /// One run's law, whichever it is: what [`crate::step::Controller`] steps.
+        #[derive(Debug, Clone, Copy, PartialEq)]
+        pub enum AnyLaw {
+            $( #[doc = concat!("[`", stringify!($law), "`].")] $variant($law<f64>), )+
+        }
+
+        impl AnyLaw {
+            /// The law `kind` with the gains and nominal model of `p`.
+            pub fn new(kind: ControllerKind, p: &Params) -> Self {
+                let ps = core::slice::from_ref(p);
+                match kind { $(ControllerKind::$variant => AnyLaw::$variant($law::from_params(ps))),+ }
+            }
+
+            /// Which law it is.
+            pub fn kind(&self) -> ControllerKind {
+                match self { $(AnyLaw::$variant(_) => ControllerKind::$variant),+ }
+            }
+
+            /// Whether the law has a state ([`ControlLaw::STATEFUL`]).
+            pub fn stateful(&self) -> bool {
+                match self { $(AnyLaw::$variant(_) => <$law<f64> as ControlLaw<f64>>::STATEFUL),+ }
+            }
+
+            /// [`ControlLaw::output`].
+            #[inline]
+            pub fn output(&self, z: f64, m: &Measurement) -> f64 {
+                match self { $(AnyLaw::$variant(law) => law.output(z, m)),+ }
+            }
+
+            /// [`ControlLaw::rates`].
+            #[inline]
+            pub fn rates(&self, z: f64, u: f64, m: &Measurement, true_accel: f64) -> ControlRates {
+                match self { $(AnyLaw::$variant(law) => law.rates(z, u, m, true_accel)),+ }
+            }
+
+            /// [`ControlLaw::needs_true_accel`].
+            pub fn needs_true_accel(&self) -> bool {
+                match self { $(AnyLaw::$variant(law) => law.needs_true_accel()),+ }
+            }
+
+            /// [`ControlLaw::log_terms`].
+            #[inline]
+            pub fn log_terms(&self, z: f64, u: f64, m: &Measurement, true_accel: f64) -> [f64; MAX_TERMS] {
+                match self { $(AnyLaw::$variant(law) => law.log_terms(z, u, m, true_accel)),+ }
             }
         }
     };

@@ -1,6 +1,6 @@
 //! The paper's comparison PID, `u = k_p·e1 + k_d·e2 + k_i·∫e1 dt` ("Simulation results").
 
-use super::{ControlLaw, ControlRates, LawInfo, Measurement};
+use super::{ControlLaw, ControlRates, LawInfo, Measurement, MAX_TERMS};
 use crate::lanes::{per_lane, Real};
 use crate::params::Params;
 
@@ -24,6 +24,7 @@ impl<T> Pid<T> {
         state: "the integral of e1 (starting at 0)",
         group: "PID",
         step_rate: |_| None,
+        terms: &["p_term", "i_term", "d_term"],
     };
 }
 
@@ -42,5 +43,11 @@ impl<T: Real> ControlLaw<T> for Pid<T> {
     #[inline(always)]
     fn rates(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> ControlRates<T> {
         ControlRates { z_dot: m.e1, s: T::splat(f64::NAN), sigma: T::splat(f64::NAN) }
+    }
+
+    /// `k_p·e1, k_i·∫e1, k_d·e2`.
+    fn log_terms(&self, z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+        let nan = T::splat(f64::NAN);
+        [self.kp * m.e1, self.ki * z, self.kd * m.e2, nan, nan, nan]
     }
 }

@@ -17,7 +17,7 @@
 //! |ṡ| = O(h) (Levant 1993).
 
 use super::nominal::NominalModel;
-use super::{ControlLaw, ControlRates, LawInfo, Measurement, StepRate};
+use super::{ControlLaw, ControlRates, LawInfo, Measurement, StepRate, MAX_TERMS};
 use crate::lanes::{per_lane, Real};
 use crate::params::Params;
 
@@ -49,7 +49,8 @@ impl<T> SuperTwisting<T> {
         state: "w, the integral of k2*sgn(s) (w(0) = 0); it converges to the perturbation",
         group: "STA",
         // sig(s, ½) has no bounded slope at s = 0: its chattering is the O(h²) band, not a fixed rate.
-        step_rate: |p| Some(StepRate { rate: p.sta_lam, terms: format!("sta_lam = {:.4e}", p.sta_lam) }),
+        step_rate: |p| Some(StepRate { rate: p.sta_lam, formula: "sta_lam", shape: "{}", terms: [p.sta_lam, 0.0, 0.0, 0.0] }),
+        terms: &["f_hat"],
     };
 }
 
@@ -85,5 +86,11 @@ impl<T: Real> ControlLaw<T> for SuperTwisting<T> {
     fn rates(&self, _w: T, _u: T, m: &Measurement<T>, _true_accel: T) -> ControlRates<T> {
         let s = self.surface(m);
         ControlRates { z_dot: self.k2 * s.sgn(), s, sigma: T::splat(f64::NAN) }
+    }
+
+    /// `f̂`, the nominal model's acceleration at u = 0.
+    fn log_terms(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+        let nan = T::splat(f64::NAN);
+        [self.model.f_hat(m), nan, nan, nan, nan, nan]
     }
 }
