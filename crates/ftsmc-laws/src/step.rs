@@ -230,12 +230,11 @@ impl Controller {
         let reference = self.reference.sample(t);
         let m = Measurement::measured(x1m, x2m, reference);
         let u = self.law.output(self.z, &m);
-        let ControlRates { z_dot, s, sigma } = self.law.rates(self.z, u, &m, accel);
+        let (ControlRates { z_dot, s, sigma }, terms) = self.law.rates_with_terms(self.z, u, &m, accel);
         if !(u.is_finite() && z_dot.is_finite()) {
             self.log = refuse(StepStatus::NonFinite);
             return held;
         }
-        let terms = self.law.log_terms(self.z, u, &m, accel);
         self.log = StepLog {
             t,
             x1m,

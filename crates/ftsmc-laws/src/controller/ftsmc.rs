@@ -180,9 +180,9 @@ impl<T: Real> ControlLaw<T> for Ftsmc<T> {
         self.accel == AccelSource::Plant
     }
 
-    /// `f̂, ê2, ŝ', ṡ, Φ, u̇` ([`FtsmcTerms`]).
-    fn log_terms(&self, _z: T, u: T, m: &Measurement<T>, true_accel: T) -> [T; MAX_TERMS] {
+    /// With `f̂, ê2, ŝ', ṡ, Φ, u̇` ([`FtsmcTerms`]).
+    fn rates_with_terms(&self, _z: T, u: T, m: &Measurement<T>, true_accel: T) -> (ControlRates<T>, [T; MAX_TERMS]) {
         let t = self.terms(u, m, true_accel);
-        [t.f_hat, t.e2_hat, t.s_dot_model, t.s_dot, t.phi, t.u_dot]
+        (ControlRates { z_dot: t.u_dot, s: t.s, sigma: t.sigma }, [t.f_hat, t.e2_hat, t.s_dot_model, t.s_dot, t.phi, t.u_dot])
     }
 }

@@ -79,7 +79,7 @@ impl<T: Real> Measurement<T> {
     }
 }
 
-/// How many internal terms a law may log at most ([`ControlLaw::log_terms`]).
+/// How many internal terms a law may log at most ([`ControlLaw::rates_with_terms`]).
 pub const MAX_TERMS: usize = 6;
 
 /// The controller state's rate and the sliding variables at one instant.
@@ -117,10 +117,10 @@ pub trait ControlLaw<T: Real>: Sized {
         false
     }
 
-    /// The law's internal terms at one instant, for logging, in the order of
-    /// [`LawInfo::terms`]; the slots past them are NaN.
-    fn log_terms(&self, _z: T, _u: T, _m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
-        [T::splat(f64::NAN); MAX_TERMS]
+    /// [`ControlLaw::rates`], and the law's internal terms at that instant for logging, in
+    /// the order of [`LawInfo::terms`] (the slots past them NaN), computed together.
+    fn rates_with_terms(&self, z: T, u: T, m: &Measurement<T>, true_accel: T) -> (ControlRates<T>, [T; MAX_TERMS]) {
+        (self.rates(z, u, m, true_accel), [T::splat(f64::NAN); MAX_TERMS])
     }
 }
 
@@ -142,7 +142,7 @@ pub struct LawInfo {
     /// stability interval (ftsmc-core's `integrator::RK3_STABILITY_LIMIT`). `None` when the
     /// law adds no such rate.
     pub step_rate: fn(&Params) -> Option<StepRate>,
-    /// The names of its internal terms ([`ControlLaw::log_terms`]), at most [`MAX_TERMS`].
+    /// The names of its internal terms ([`ControlLaw::rates_with_terms`]), at most [`MAX_TERMS`].
     pub terms: &'static [&'static str],
 }
 
@@ -241,21 +241,15 @@ macro_rules! laws {
                 match self { $(AnyLaw::$variant(law) => law.output(z, m)),+ }
             }
 
-            /// [`ControlLaw::rates`].
-            #[inline]
-            pub fn rates(&self, z: f64, u: f64, m: &Measurement, true_accel: f64) -> ControlRates {
-                match self { $(AnyLaw::$variant(law) => law.rates(z, u, m, true_accel)),+ }
-            }
-
             /// [`ControlLaw::needs_true_accel`].
             pub fn needs_true_accel(&self) -> bool {
                 match self { $(AnyLaw::$variant(law) => law.needs_true_accel()),+ }
             }
 
-            /// [`ControlLaw::log_terms`].
+            /// [`ControlLaw::rates_with_terms`].
             #[inline]
-            pub fn log_terms(&self, z: f64, u: f64, m: &Measurement, true_accel: f64) -> [f64; MAX_TERMS] {
-                match self { $(AnyLaw::$variant(law) => law.log_terms(z, u, m, true_accel)),+ }
+            pub fn rates_with_terms(&self, z: f64, u: f64, m: &Measurement, true_accel: f64) -> (ControlRates, [f64; MAX_TERMS]) {
+                match self { $(AnyLaw::$variant(law) => law.rates_with_terms(z, u, m, true_accel)),+ }
             }
         }
     };

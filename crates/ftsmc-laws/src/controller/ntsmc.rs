@@ -87,9 +87,9 @@ impl<T: Real> ControlLaw<T> for Ntsmc<T> {
         ControlRates { z_dot: T::splat(0.0), s: self.surface(m), sigma: T::splat(f64::NAN) }
     }
 
-    /// `f̂`, the nominal model's acceleration at u = 0.
-    fn log_terms(&self, _z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+    /// With `f̂`, the nominal model's acceleration at u = 0.
+    fn rates_with_terms(&self, z: T, u: T, m: &Measurement<T>, true_accel: T) -> (ControlRates<T>, [T; MAX_TERMS]) {
         let nan = T::splat(f64::NAN);
-        [self.model.f_hat(m), nan, nan, nan, nan, nan]
+        (self.rates(z, u, m, true_accel), [self.model.f_hat(m), nan, nan, nan, nan, nan])
     }
 }

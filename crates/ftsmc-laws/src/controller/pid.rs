@@ -45,9 +45,9 @@ impl<T: Real> ControlLaw<T> for Pid<T> {
         ControlRates { z_dot: m.e1, s: T::splat(f64::NAN), sigma: T::splat(f64::NAN) }
     }
 
-    /// `k_p·e1, k_i·∫e1, k_d·e2`.
-    fn log_terms(&self, z: T, _u: T, m: &Measurement<T>, _true_accel: T) -> [T; MAX_TERMS] {
+    /// With `k_p·e1, k_i·∫e1, k_d·e2`.
+    fn rates_with_terms(&self, z: T, u: T, m: &Measurement<T>, true_accel: T) -> (ControlRates<T>, [T; MAX_TERMS]) {
         let nan = T::splat(f64::NAN);
-        [self.kp * m.e1, self.ki * z, self.kd * m.e2, nan, nan, nan]
+        (self.rates(z, u, m, true_accel), [self.kp * m.e1, self.ki * z, self.kd * m.e2, nan, nan, nan])
     }
 }
