@@ -17,8 +17,9 @@ const LAYERS: &[&[&str]] = &[
     &["math"],
     &["lanes", "integrator"],
     &["params"],
-    &["reference", "friction", "noise", "metrics", "grid", "analytic", "theory"],
-    &["plant", "controller", "step"],
+    // `step` is ftsmc-laws' (re-exported): below the core's own controller instances.
+    &["reference", "friction", "step", "noise", "metrics", "grid", "analytic", "theory"],
+    &["plant", "controller"],
     &["simulate"],
     &["sweep"],
 ];
