@@ -37,6 +37,15 @@ def exact_plant(m_c, m_s, k, c1, c2, lam, mu, eta, kappa, gamma, chi, h, x1_0, x
     )
 
 
+def default_sigint():
+    """A ``preexec_fn``: the child starts with SIGINT's default action, so Python installs its
+    KeyboardInterrupt handler even when this test run inherited SIGINT ignored (as a shell's
+    background job does), and the Ctrl-C tests test the engine, not how pytest was started."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupt_after(script, args, delay, timeout=60):
     """Run `script` in a subprocess, wait for it to print "started", sleep `delay` s, send
     SIGINT; return (the next line it prints, split; when the signal was sent; its exit code)."""
@@ -46,7 +55,11 @@ def interrupt_after(script, args, delay, timeout=60):
     import time
 
     with subprocess.Popen(
-        [sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+        [sys.executable, "-c", script, *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        preexec_fn=default_sigint,
     ) as p:
         assert p.stdout.readline().strip() == "started"
         time.sleep(delay)

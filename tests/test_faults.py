@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import interrupt_after
+from conftest import default_sigint, interrupt_after
 
 import ftsmc
 from ftsmc import _limits
@@ -54,6 +54,7 @@ def start_writer(out: Path) -> subprocess.Popen:
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
         text=True,
+        preexec_fn=default_sigint,
     )
     assert p.stdout.readline().strip() == "started"
     return p

@@ -14,6 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from conftest import default_sigint
 
 import ftsmc
 from ftsmc import store
@@ -456,7 +457,9 @@ MERGE_SIGNAL = textwrap.dedent(
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_a_signal_during_the_merge_leaves_no_plausible_file_and_resumes(tmp_path, sig):
     out = tmp_path / "r.parquet"
-    with subprocess.Popen([sys.executable, "-c", MERGE_SIGNAL, str(out)], stdout=subprocess.PIPE, text=True) as p:
+    with subprocess.Popen(
+        [sys.executable, "-c", MERGE_SIGNAL, str(out)], stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    ) as p:
         assert p.stdout.readline().strip() == "merging"
         assert p.stdout.readline().strip() == "merging"  # inside the merge, its temporary file open
         temps = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
