@@ -28,25 +28,34 @@ pub struct StepController {
     params: Params,
 }
 
+/// A field of a [`StepLog`]: its name and how to read it.
+type Field = (&'static str, fn(&StepLog) -> f64);
+
+/// The numeric fields of a [`StepLog`] (besides its terms and status), by name.
+const FIELDS: [Field; 13] = [
+    ("t", |l| l.t),
+    ("x1m", |l| l.x1m),
+    ("x2m", |l| l.x2m),
+    ("accel", |l| l.accel),
+    ("x1d", |l| l.x1d),
+    ("x2d", |l| l.x2d),
+    ("e1", |l| l.e1),
+    ("e2", |l| l.e2),
+    ("u", |l| l.u),
+    ("z", |l| l.z),
+    ("z_dot", |l| l.z_dot),
+    ("s", |l| l.s),
+    ("sigma", |l| l.sigma),
+];
+
+/// The fields `replay` and `evaluate` return as arrays, beside the terms and status.
+const REPLAYED: [&str; 6] = ["u", "z", "z_dot", "s", "sigma", "e1"];
+
 /// One [`StepLog`] as a dict.
 fn log_dict<'py>(py: Python<'py>, log: &StepLog, terms: &[&str]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (name, v) in [
-        ("t", log.t),
-        ("x1m", log.x1m),
-        ("x2m", log.x2m),
-        ("accel", log.accel),
-        ("x1d", log.x1d),
-        ("x2d", log.x2d),
-        ("e1", log.e1),
-        ("e2", log.e2),
-        ("u", log.u),
-        ("z", log.z),
-        ("z_dot", log.z_dot),
-        ("s", log.s),
-        ("sigma", log.sigma),
-    ] {
-        d.set_item(name, v)?;
+    for (name, get) in FIELDS {
+        d.set_item(name, get(log))?;
     }
     for (name, v) in terms.iter().zip(log.terms) {
         d.set_item(*name, v)?;
@@ -180,15 +189,10 @@ fn same_lengths(py: Python<'_>, n: usize, others: &[(&str, usize)]) -> PyResult<
     Ok(())
 }
 
-/// A column of the logs: its name and how to read it.
-type Column = (&'static str, fn(&StepLog) -> f64);
-
-/// The logs as a dict of arrays: `u, z, z_dot, s, sigma, e1`, the law's terms and `status`.
+/// The logs as a dict of arrays: the [`REPLAYED`] fields, the law's terms and `status`.
 fn columns<'py>(py: Python<'py>, terms: &[&str], logs: &[StepLog]) -> PyResult<Bound<'py, PyDict>> {
     let out = PyDict::new(py);
-    let base: [Column; 6] =
-        [("u", |l| l.u), ("z", |l| l.z), ("z_dot", |l| l.z_dot), ("s", |l| l.s), ("sigma", |l| l.sigma), ("e1", |l| l.e1)];
-    for (name, get) in base {
+    for (name, get) in FIELDS.into_iter().filter(|(name, _)| REPLAYED.contains(name)) {
         out.set_item(name, PyArray1::from_vec(py, logs.iter().map(get).collect()))?;
     }
     for (i, name) in terms.iter().enumerate().take(MAX_TERMS) {

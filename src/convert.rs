@@ -165,6 +165,14 @@ pub fn paper_runs() -> Vec<(&'static str, (u32, u32))> {
     PaperRun::ALL.iter().map(|r| (r.name(), r.figures())).collect()
 }
 
+/// `sampled_period(run, overrides) -> float`: the period sampled mode steps the controller
+/// by, `steps_per_control·h` ([`Params::sampled_period`]).
+#[pyfunction]
+#[pyo3(signature = (run, overrides=None))]
+pub fn sampled_period(py: Python<'_>, run: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<f64> {
+    Ok(build_params(run, overrides).map_err(|e| parameter_error(py, e))?.sampled_period())
+}
+
 /// `step_rate(run, controller, overrides) -> (rate, terms) | None`: the law's fastest rate
 /// under these parameters (1/s) and its formula, for the step-size check.
 #[pyfunction]

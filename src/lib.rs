@@ -33,6 +33,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(convert::laws, m)?)?;
     m.add_function(wrap_pyfunction!(convert::paper_runs, m)?)?;
     m.add_function(wrap_pyfunction!(convert::step_rate, m)?)?;
+    m.add_function(wrap_pyfunction!(convert::sampled_period, m)?)?;
     m.add_function(wrap_pyfunction!(convert::closest_names, m)?)?;
     m.add_class::<sweep::SweepEngine>()?;
     m.add_class::<controller::StepController>()?;

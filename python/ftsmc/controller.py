@@ -103,8 +103,8 @@ class Controller:
             raise parameter_error("result", result.params["mode"], "a run with mode='sampled'")
         p = result.params
         reads = set(_core.controller_parameters(result.controller))
-        steps = max(1, round(p["control_period"] / p["h"]))
-        return cls(result.controller, period=steps * p["h"], **{k: v for k, v in p.items() if k in reads})
+        period = _core.sampled_period(result.run, dict(p))
+        return cls(result.controller, period=period, **{k: v for k, v in p.items() if k in reads})
 
     def step(self, t: float, x1m: float, x2m: float, accel: float | None = None) -> float:
         """One control instant: the output ``u_k`` (m) for the measurement at time ``t`` (s),

@@ -41,17 +41,16 @@ pub fn bs3_step_with_k1<S: OdeSystem<N, T>, T: Real, const N: usize>(
     h: f64,
     k1: &SVector<T, N>,
 ) -> SVector<T, N> {
-    let k2 = sys.rhs(t + C[1] * h, &(y + k1 * T::splat(C[1] * h)));
-    let k3 = sys.rhs(t + C[2] * h, &(y + k2 * T::splat(C[2] * h)));
-    y + (k1 * T::splat(B[0]) + k2 * T::splat(B[1]) + k3 * T::splat(B[2])) * T::splat(h)
+    // The estimate is unused here, and the compiler drops its arithmetic.
+    bs3_step_with_error(sys, t, y, h, k1).0
 }
 
 /// [`bs3_step_with_k1`], and the step's local error estimate: the third-order solution minus
 /// the second-order midpoint solution `y + h·k2` from the same stages,
 /// `h·(2/9·k1 − 2/3·k2 + 4/9·k3)`, at no extra evaluation of `F`. (BS3's own embedded
 /// solution needs `k4 = F(t + h, y_next)` under the step's held input, which the next step's
-/// `k1` is not when a noise sample or a control instant begins there.) The new state is
-/// bit for bit that of [`bs3_step_with_k1`].
+/// `k1` is not when a noise sample or a control instant begins there.) The new state is what
+/// [`bs3_step_with_k1`] returns.
 #[inline(always)]
 pub fn bs3_step_with_error<S: OdeSystem<N, T>, T: Real, const N: usize>(
     sys: &mut S,

@@ -15,10 +15,6 @@ fn sampled(control_period: f64) -> Params {
     p
 }
 
-fn period(p: &Params) -> f64 {
-    p.steps_per_control() as f64 * p.h
-}
-
 #[test]
 fn replaying_the_measurements_gives_the_simulated_output() {
     for &law in ControllerKind::ALL {
@@ -26,7 +22,7 @@ fn replaying_the_measurements_gives_the_simulated_output() {
             let p = sampled(control_period);
             let run = simulate(&p, law, NoiseInput::Seeded { seed: 9, run: 0 }).unwrap();
             let tr = &run.trajectory;
-            let mut c = Controller::new(law, &p, period(&p)).unwrap();
+            let mut c = Controller::new(law, &p, p.sampled_period()).unwrap();
             let mut steps = 0;
             for n in (0..tr.t.len()).step_by(p.steps_per_control()) {
                 let u = c.step(tr.t[n], tr.x1m[n], tr.x2m[n], tr.accel[n]);
@@ -47,7 +43,7 @@ fn a_loop_of_plant_and_controller_is_sampled_simulation() {
         let run = simulate(&p, law, NoiseInput::Seeded { seed: 4, run: 0 }).unwrap();
         let tr = &run.trajectory;
         let mut plant = HeldInputPlant::new(&p).unwrap();
-        let mut c = Controller::new(law, &p, period(&p)).unwrap();
+        let mut c = Controller::new(law, &p, p.sampled_period()).unwrap();
         let n_steps = tr.t.len() - 1;
         let mut u = f64::NAN;
         for n in 0..=n_steps {

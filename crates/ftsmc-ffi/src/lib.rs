@@ -100,7 +100,8 @@ unsafe fn text<'a>(s: *const c_char) -> Result<&'a str, i32> {
 /// The storage as `&mut T`, or an error code.
 ///
 /// # Safety
-/// `p` is null or points to storage of at least `size_of::<T>()` bytes that holds a `T`.
+/// `p` is null or points to storage of at least `size_of::<T>()` bytes that holds a `T` (any
+/// bytes, for `T = MaybeUninit<_>`: how the storage of a new value is taken).
 unsafe fn place<'a, T, S>(p: *mut S) -> Result<&'a mut T, i32> {
     if p.is_null() {
         return Err(FTSMC_ERR_NULL);
@@ -131,15 +132,11 @@ fn code(r: Result<(), i32>) -> i32 {
 /// `params` is null or points to an `FtsmcParams`.
 #[no_mangle]
 pub unsafe extern "C" fn ftsmc_params_default(params: *mut FtsmcParams) -> i32 {
-    if params.is_null() {
-        return FTSMC_ERR_NULL;
-    }
-    if !(params as usize).is_multiple_of(align_of::<Params>()) {
-        return FTSMC_ERR_ALIGN;
-    }
-    // SAFETY: non-null, aligned, FTSMC_PARAMS_WORDS words (checked at compile time to hold a Params).
-    unsafe { params.cast::<MaybeUninit<Params>>().write(MaybeUninit::new(Params::default())) };
-    FTSMC_OK
+    // SAFETY: FTSMC_PARAMS_WORDS words (checked at compile time to hold a Params), uninitialised.
+    code((|| unsafe {
+        place::<MaybeUninit<Params>, _>(params)?.write(Params::default());
+        Ok(())
+    })())
 }
 
 /// Set the numeric parameter `name` to `value`, checking its range (the parameters are
@@ -209,19 +206,14 @@ pub unsafe extern "C" fn ftsmc_controller_init(
 ) -> i32 {
     // SAFETY: the caller's promises, passed on.
     code((|| unsafe {
-        if controller.is_null() {
-            return Err(FTSMC_ERR_NULL);
-        }
-        if !(controller as usize).is_multiple_of(align_of::<Controller>()) {
-            return Err(FTSMC_ERR_ALIGN);
-        }
+        let storage = place::<MaybeUninit<Controller>, _>(controller)?;
         let p = place::<Params, _>(params.cast_mut())?;
         let kind = ControllerKind::from_name(text(law)?).ok_or(FTSMC_ERR_UNKNOWN_LAW)?;
         let c = Controller::new(kind, p, period).map_err(|e| match e {
             ControllerError::Period(_) => FTSMC_ERR_PERIOD,
             ControllerError::Invalid(_) => FTSMC_ERR_OUT_OF_RANGE,
         })?;
-        controller.cast::<MaybeUninit<Controller>>().write(MaybeUninit::new(c));
+        storage.write(c);
         Ok(())
     })())
 }

@@ -399,6 +399,12 @@ impl Params {
         libm::round(self.control_period / self.h).max(1.0) as usize
     }
 
+    /// The period T sampled mode steps the controller's state by: `steps_per_control·h`
+    /// (docs/model.md §7.2), which a `control_period` typed in decimal may differ from by an ulp.
+    pub fn sampled_period(&self) -> f64 {
+        self.steps_per_control() as f64 * self.h
+    }
+
     /// Check every range and the constraints that tie parameters together: the first
     /// parameter that breaks one.
     pub fn check(&self) -> Result<(), Invalid> {

@@ -145,7 +145,7 @@ fn run_loop<T: Real, C: ControlLaw<T>, F: FrictionLaw<T>, R: Reference<T>, Rec: 
     let any_noise = noisy.iter().any(|x| *x);
     let sampled = p0.mode == Mode::Sampled;
     let steps_per_control = p0.steps_per_control();
-    let control_period = T::splat(steps_per_control as f64 * h);
+    let control_period = T::splat(p0.sampled_period());
 
     let mut cl =
         ClosedLoop { grid, step: 0, plant: Plant::from_params(ps, friction), law, reference, noise: [T::splat(0.0); 2], held_u: None };

@@ -230,11 +230,6 @@ macro_rules! laws {
                 match self { $(AnyLaw::$variant(_) => ControllerKind::$variant),+ }
             }
 
-            /// Whether the law has a state ([`ControlLaw::STATEFUL`]).
-            pub fn stateful(&self) -> bool {
-                match self { $(AnyLaw::$variant(_) => <$law<f64> as ControlLaw<f64>>::STATEFUL),+ }
-            }
-
             /// [`ControlLaw::output`].
             #[inline]
             pub fn output(&self, z: f64, m: &Measurement) -> f64 {
