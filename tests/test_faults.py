@@ -15,7 +15,7 @@ import pytest
 from conftest import default_sigint, interrupt_after
 
 import ftsmc
-from ftsmc import _limits
+from ftsmc import _limits, store
 
 #: 600 runs in chunks of 20, on one thread: about 30 chunk files, then the merge.
 KILL_SPEC = {
@@ -77,6 +77,7 @@ def kill_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
     parts_dir = lambda o: o.with_name(o.name + ".parts")  # noqa: E731
     phases = {
         "before the first chunk": 0,
+        "a part written, not yet in the manifest": 0,
         "between chunks": 0,
         "every chunk, during the merge": 0,
         "merged, folder not yet removed": 0,
@@ -90,17 +91,25 @@ def kill_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
             time.sleep(rng.uniform(0.0, 1.1 * duration))
             p.send_signal(signal.SIGKILL)
             p.wait(timeout=30)
-        has_file, has_parts = out.exists(), any(parts_dir(out).glob("part-*.parquet"))
+        has_file = out.exists()
+        part_files = sorted(parts_dir(out).glob("part-*.parquet"))
+        # Only parts the manifest lists are ours to read: a kill between a part's rename
+        # and the manifest's update leaves a part file that no reader adopts.
+        listed = store.load_manifest(parts_dir(out)).runs_done() if part_files else 0
         if has_file:
             frames_equal(reference, pd.read_parquet(out))  # the rename is atomic: a file is whole
             phases["merged, folder not yet removed" if parts_dir(out).exists() else "finished"] += 1
-        elif has_parts:
-            # What was written reads back: whole chunks, in run order, each identical to
+        elif part_files:
+            # What was written reads back: the listed chunks, in run order, each identical to
             # the uninterrupted sweep's rows (one thread: the chunks are a prefix).
             with pytest.warns(RuntimeWarning, match="unfinished sweep"):
                 partial = ftsmc.read_sweep(out)
-            assert 0 < len(partial) <= len(reference)
-            phases["between chunks" if len(partial) < len(reference) else "every chunk, during the merge"] += 1
+            assert len(partial) == listed <= len(reference)
+            assert listed > 0 or len(part_files) == 1, "at most one part can be unlisted: the one being recorded"
+            if listed == 0:
+                phases["a part written, not yet in the manifest"] += 1
+            else:
+                phases["between chunks" if listed < len(reference) else "every chunk, during the merge"] += 1
             frames_equal(reference.iloc[: len(partial)], partial)
             partial_rows.append(len(partial))
         else:

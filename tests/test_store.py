@@ -504,6 +504,22 @@ def test_leftover_temporary_files_are_removed_by_name_and_nothing_else(tmp_path)
     frames_equal(reference(SPEC), pd.read_parquet(out))
 
 
+def test_a_part_renamed_but_not_yet_listed_is_not_read_and_is_replaced(tmp_path):
+    """A kill between a part's rename and the manifest's update (found by CI's kill test): not adopted."""
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 1)
+    (listed,) = listed_parts(out)
+    folder = parts_of(out)
+    unlisted = folder / "part-0000000000008-0000000000016.0123456789abcdef.parquet"
+    unlisted.write_bytes((folder / listed["file"]).read_bytes())  # a whole Parquet file, of the wrong runs
+    with pytest.warns(RuntimeWarning, match="unfinished sweep"):
+        partial = ftsmc.read_sweep(out)
+    frames_equal(reference(SPEC).iloc[:CHUNK], partial)
+    ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    assert not unlisted.exists()
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
 def test_a_folder_being_created_by_a_killed_writer_is_cleaned(tmp_path):
     out = tmp_path / "r.parquet"
     dead = tmp_path / ".r.parquet.parts.0123456789abcdef.ftsmc-tmp"
