@@ -127,6 +127,21 @@ def test_another_spec_in_the_same_folder_is_refused(tmp_path):
     assert open_sqlite_files(tmp_path) == []
 
 
+def test_a_study_of_another_engine_or_noise_stream_is_refused(tmp_path):
+    import optuna
+
+    ftsmc.tune(toy_spec(trials=8), out=tmp_path, certify_n=0, progress=False)
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = optuna.load_study(study_name="ftsmc-tune", storage=storage)
+    assert study.user_attrs["versions"]["noise_stream"] == ftsmc._core.NOISE_STREAM
+    study.set_user_attr("versions", {"engine_version": ftsmc._core.ENGINE_VERSION, "noise_stream": "chacha8-zig128-v1"})
+    del study
+    with pytest.raises(ftsmc.ParameterError, match="another engine or noise stream.*chacha8-zig128-v1") as e:
+        ftsmc.tune(toy_spec(trials=12), out=tmp_path, certify_n=0, progress=False)
+    assert e.value.parameter == "out"
+    assert open_sqlite_files(tmp_path) == []
+
+
 def test_an_interrupted_run_closes_its_study(tmp_path, monkeypatch):
     def interrupt(*_args, **_kwargs):
         raise KeyboardInterrupt

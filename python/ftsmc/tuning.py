@@ -586,15 +586,17 @@ def _load_study(spec: TuneSpec, out: Path, storage: Any) -> Any:
     study = optuna.create_study(
         storage=storage, study_name="ftsmc-tune", directions=directions, sampler=_sampler(spec), load_if_exists=True
     )
+    from ftsmc._errors import ParameterError
+
     canon = spec.canonical_json()
     have = study.user_attrs.get("spec")
+    versions = _versions()
     if have is None:
         study.set_user_attr("spec", canon)
+        study.set_user_attr("versions", versions)
         # Trial 0 is the starting gains (the defaults, clipped into the bounds): the baseline of the search.
         study.enqueue_trial(_defaults(spec))
     elif have != canon:
-        from ftsmc._errors import ParameterError
-
         raise ParameterError(
             f"{out} holds the study of another tuning spec; give another --out, or delete {out / 'study.db'} to start over. "
             f"There: {have}",
@@ -602,7 +604,25 @@ def _load_study(spec: TuneSpec, out: Path, storage: Any) -> Any:
             value=str(out),
             allowed="a folder holding no study or this spec's",
         )
+    elif study.user_attrs.get("versions") != versions:
+        # Its trials' numbers came from another engine or noise stream: continuing would mix them.
+        there = study.user_attrs.get("versions") or "not recorded (an ftsmc before noise stream chacha8-bm52-v2)"
+        raise ParameterError(
+            f"{out} holds a study of this spec computed by another engine or noise stream ({there}; this ftsmc: "
+            f"{versions}); its trials cannot be continued with these numbers. Give another --out, or delete "
+            f"{out / 'study.db'} to start over.",
+            parameter="out",
+            value=str(out),
+            allowed="a folder holding no study or this spec's, made by this engine and noise stream",
+        )
     return study
+
+
+def _versions() -> dict[str, str]:
+    """What a study's numbers depend on besides its spec: the engine's and the noise stream's versions."""
+    from ftsmc import _core
+
+    return {"engine_version": str(_core.ENGINE_VERSION), "noise_stream": str(_core.NOISE_STREAM)}
 
 
 def _values(spec: TuneSpec, r: dict[str, Any]) -> list[float]:

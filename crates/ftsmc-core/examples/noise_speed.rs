@@ -3,11 +3,11 @@
 //! (`standard_normals`, then read back scaled by a batch)
 //! (`cargo run --release -p ftsmc-core --example noise_speed`).
 use ftsmc_core::lanes::SimdLevel;
-use ftsmc_core::noise::{NoiseLanes, NoiseSource, NormalStream};
+use ftsmc_core::noise::{NoiseChannel, NoiseLanes, NoiseSource};
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(3_200_000);
-    let mut stream = NormalStream::new(1, 0, 0);
+    let mut stream = NoiseChannel::new(1, 0, 0);
     let t0 = std::time::Instant::now();
     for _ in 0..n {
         std::hint::black_box(stream.next_normal());

@@ -162,14 +162,7 @@ pub fn pow_fast_domain(x: f64, y: f64) -> bool {
 /// would leave the normal range (then [`pow_kernel`] takes its slow path).
 #[inline(always)]
 pub fn pow_core(x: f64, y: f64) -> (f64, bool) {
-    // x = 2^e · m with m ∈ [√½, √2).
-    let bits = x.to_bits();
-    let m0 = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
-    let big = m0 >= core::f64::consts::SQRT_2;
-    let m = if big { m0 * 0.5 } else { m0 };
-    // The exponent as a double without an int→float conversion (AVX2 has none for 64 bits):
-    // 2^52 + biased exponent, read as a double, minus 2^52 + 1023 — exact.
-    let ef = f64::from_bits(0x4330_0000_0000_0000 | (bits >> 52)) - 4_503_599_627_371_519.0 + if big { 1.0 } else { 0.0 };
+    let (ef, m) = exponent_mantissa(x);
     let (hi, lo) = y_ln_x(ef, m, y);
     // e^(hi + lo) = 2^k · e^r,  r = hi − k·ln 2 + lo, |r| ≤ ln2/2 + ε.
     // Round to nearest (even) by the 1.5·2^52 trick: plain IEEE adds, no libm call.
@@ -181,6 +174,29 @@ pub fn pow_core(x: f64, y: f64) -> (f64, bool) {
     // adding 1023 there and shifting gives the exponent field directly.
     let kb = (if ok { k } else { 0.0 } + ROUNDER).to_bits().wrapping_add(1023);
     (exp_reduced(r) * f64::from_bits(kb << 52), ok)
+}
+
+/// `(e, m)` with `x = 2^e·m`, `m ∈ [√½, √2)`, for positive, normal, finite `x`; `e` as a
+/// double. Without branches.
+#[inline(always)]
+fn exponent_mantissa(x: f64) -> (f64, f64) {
+    let bits = x.to_bits();
+    let m0 = f64::from_bits((bits & ((1u64 << 52) - 1)) | (1023u64 << 52));
+    let big = m0 >= core::f64::consts::SQRT_2;
+    let m = if big { m0 * 0.5 } else { m0 };
+    // The exponent as a double without an int→float conversion (AVX2 has none for 64 bits):
+    // 2^52 + biased exponent, read as a double, minus 2^52 + 1023 — exact.
+    let ef = f64::from_bits(0x4330_0000_0000_0000 | (bits >> 52)) - 4_503_599_627_371_519.0 + if big { 1.0 } else { 0.0 };
+    (ef, m)
+}
+
+/// `ln x = e·ln 2 + ln m` for positive, normal, finite `x = 2^e·m` (`m ∈ [√½, √2)`), with
+/// `e·ln 2` split as in [`pow_core`] and `ln m` by the same series; without branches, so
+/// a loop over lanes vectorises. About 1 ulp; the same bits on every path and machine.
+#[inline(always)]
+pub fn ln_core(x: f64) -> f64 {
+    let (ef, m) = exponent_mantissa(x);
+    ef * LN2_HI + (ef * LN2_LO + ln_reduced(m))
 }
 
 /// `y·ln x = hi + lo` (double-double) for `x = 2^e·m`.
@@ -329,6 +345,23 @@ mod tests {
         // musl's pow is within 0.52 ulp of the true value; ours is within 1.5 of musl's.
         assert!(worst <= 2, "worst error {worst} ulp");
         eprintln!("pow_kernel: worst {worst} ulp from musl over 200k cases");
+    }
+
+    #[test]
+    fn ln_core_is_within_an_ulp_or_two_of_musl() {
+        // x over the whole normal range, dense near 1 where ln x is small and its ulp fine.
+        let mut worst = 0;
+        for i in 0..200_000u64 {
+            let t = (i as f64 + 0.5) / 200_000.0;
+            let x = if i % 2 == 0 { 2f64.powf(t * 2040.0 - 1021.0) } else { 1.0 + (t - 0.5) * 0.8 };
+            let (ours, reference) = (ln_core(x), libm::log(x));
+            if reference != 0.0 {
+                worst = worst.max(ulps(ours, reference));
+            } else {
+                assert_eq!(ours, 0.0, "ln 1");
+            }
+        }
+        assert!(worst <= 2, "worst error {worst} ulp");
     }
 
     #[test]

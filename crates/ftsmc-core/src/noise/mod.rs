@@ -4,8 +4,11 @@
 //! The seeded stream is counter-based: sample k of channel c of run i under
 //! seed S is a pure function of (S, i, c, k). Each (S, i) keys a ChaCha8
 //! generator, each channel is one of its streams, so runs and channels never
-//! share random numbers and any run can be recomputed alone.
+//! share random numbers and any run can be recomputed alone. Samples 2j and 2j+1
+//! of a channel are the Box–Muller pair of its words 2j and 2j+1 ([`box_muller`]);
+//! the sweep's random axes draw their normals by the ziggurat ([`ziggurat`]).
 
+pub mod box_muller;
 #[cfg(target_arch = "x86_64")]
 pub mod chacha8;
 pub mod ziggurat;
@@ -15,10 +18,12 @@ use rand_core::{Rng, SeedableRng};
 
 use crate::lanes::{SimdLevel, MAX_LANES_PER_BATCH};
 
-/// The version of the noise stream's definition (ChaCha8 keys, channels, the 128-layer
-/// ziggurat): any change to the realisations a (seed, run) gets is a new version, and a
-/// resumed sweep refuses parts drawn under another one.
-pub const NOISE_STREAM: &str = "chacha8-zig128-v1";
+/// The version of the noise stream's definition (ChaCha8 keys, channels, the Box–Muller
+/// pairs of the measurement noise, the 128-layer ziggurat of the random axes): any change
+/// to the realisations a (seed, run) gets is a new version, and a resumed sweep refuses
+/// parts drawn under another one. v1 (`chacha8-zig128-v1`) drew the measurement noise by
+/// the ziggurat too.
+pub const NOISE_STREAM: &str = "chacha8-bm52-v2";
 
 /// Channel of the noise stream on the position measurement.
 pub const CHANNEL_POSITION: u64 = 0;
@@ -47,19 +52,16 @@ fn key(seed: u64, index: u64, tag: [u8; 8]) -> [u8; 32] {
 /// The domain tag of the measurement noise's keys.
 const TAG_NOISE: [u8; 8] = *b"ftsmc-n1";
 
-/// One independent stream of standard normal numbers, keyed by (seed, run, channel).
+/// One independent stream of ziggurat normal numbers ([`ziggurat::standard_normal`]) and
+/// uniforms, keyed by (seed, index, tag, channel): the sweep's random axes
+/// (docs/model.md §3.7). The measurement noise is [`NoiseChannel`]'s.
 #[derive(Debug, Clone)]
 pub struct NormalStream {
     rng: ChaCha8Rng,
 }
 
 impl NormalStream {
-    /// The stream of channel `channel` of run `run` under `seed`.
-    pub fn new(seed: u64, run: u64, channel: u64) -> Self {
-        NormalStream { rng: keyed_rng(seed, run, TAG_NOISE, channel) }
-    }
-
-    /// A stream keyed like [`NormalStream::new`] but under another domain `tag`.
+    /// The stream keyed by `(seed, index, tag)` ([`keyed_rng`]), on stream `channel`.
     pub fn with_tag(seed: u64, index: u64, tag: [u8; 8], channel: u64) -> Self {
         NormalStream { rng: keyed_rng(seed, index, tag, channel) }
     }
@@ -80,12 +82,40 @@ impl NormalStream {
     }
 }
 
+/// One channel of a run's measurement noise, as docs/model.md §3.5 defines it: sample k
+/// is the first (k even) or second (k odd) number of the Box–Muller pair of the channel's
+/// words 2⌊k/2⌋ and 2⌊k/2⌋ + 1. The definition a batch's [`NoiseLanes`] draws to, lane by lane.
+#[derive(Debug, Clone)]
+pub struct NoiseChannel {
+    rng: ChaCha8Rng,
+    /// The pair's second number, while sample k + 1 of an even k waits.
+    second: Option<f64>,
+}
+
+impl NoiseChannel {
+    /// Channel `channel` ([`CHANNEL_POSITION`] or [`CHANNEL_VELOCITY`]) of run `run` under `seed`.
+    pub fn new(seed: u64, run: u64, channel: u64) -> Self {
+        NoiseChannel { rng: keyed_rng(seed, run, TAG_NOISE, channel), second: None }
+    }
+
+    /// The channel's next N(0,1) sample.
+    pub fn next_normal(&mut self) -> f64 {
+        if let Some(second) = self.second.take() {
+            return second;
+        }
+        let (w1, w2) = (self.rng.next_u64(), self.rng.next_u64());
+        let (first, second) = box_muller::normal_pair(w1, w2);
+        self.second = Some(second);
+        first
+    }
+}
+
 /// Where a run's measurement noise comes from.
 #[derive(Debug, Clone, Copy)]
 pub enum NoiseSource<'a> {
     /// No noise: `n ≡ 0`.
     Off,
-    /// The seeded stream of run `run` under `seed` ([`NormalStream::new`], channels
+    /// The seeded stream of run `run` under `seed` ([`NoiseChannel::new`], channels
     /// [`CHANNEL_POSITION`] and [`CHANNEL_VELOCITY`]), scaled by `a·√v`.
     Seeded {
         /// `a·√v`.
@@ -129,8 +159,36 @@ impl<'a> NoiseSource<'a> {
 
 /// The first `n` standard normal samples of the seeded stream of each of `runs` under
 /// `seed`, one `Vec` per run: what [`NoiseSource::seeded`] draws, before its scaling.
-/// The lanes are drawn [`MAX_LANES`] at a time, as a batch draws them, at `level`.
+/// The lanes are drawn [`MAX_LANES`] at a time, as a batch draws them, at `level`
+/// (which chooses the instructions, as for a batch, not the numbers).
 pub fn standard_normals(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> Vec<Vec<[f64; 2]>> {
+    let level = level.capped();
+    #[cfg(target_arch = "x86_64")]
+    match level {
+        // SAFETY: `capped` leaves only a level whose features `SimdLevel::detect` found on this CPU.
+        SimdLevel::Avx512 => return unsafe { standard_normals_avx512(seed, runs, n, level) },
+        SimdLevel::Avx2 => return unsafe { standard_normals_avx2(seed, runs, n, level) },
+        SimdLevel::Portable => {}
+    }
+    standard_normals_at(seed, runs, n, level)
+}
+
+/// [`standard_normals_at`] compiled for AVX-512, so the transform of [`NoiseLanes`] vectorises.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx2,fma")]
+unsafe fn standard_normals_avx512(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> Vec<Vec<[f64; 2]>> {
+    standard_normals_at(seed, runs, n, level)
+}
+
+/// [`standard_normals_at`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn standard_normals_avx2(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> Vec<Vec<[f64; 2]>> {
+    standard_normals_at(seed, runs, n, level)
+}
+
+#[inline(always)]
+fn standard_normals_at(seed: u64, runs: &[u64], n: usize, level: SimdLevel) -> Vec<Vec<[f64; 2]>> {
     let mut out: Vec<Vec<[f64; 2]>> = runs.iter().map(|_| Vec::with_capacity(n)).collect();
     for (lanes_runs, lanes_out) in runs.chunks(MAX_LANES).zip(out.chunks_mut(MAX_LANES)) {
         let mut lanes = NoiseLanes::new(lanes_runs.iter().map(|&run| NoiseSource::Seeded { scale: 1.0, seed, run }).collect(), level);
@@ -152,13 +210,17 @@ pub const MAX_LANES: usize = MAX_LANES_PER_BATCH;
 #[cfg(target_arch = "x86_64")]
 const LANES_PER_STREAMS: usize = chacha8::STREAMS / 2;
 
+/// Channels of a batch: two per lane, position at `2i`, velocity at `2i + 1`.
+const CHANNELS: usize = 2 * MAX_LANES;
+
 /// The measurement noise of a batch of up to [`MAX_LANES`] runs, drawn sample by sample.
 ///
-/// On AVX-512, a batch of more than one run draws from [`chacha8::ChaCha8Streams`], one
-/// per eight lanes (lane `i`'s position and velocity channels are streams `2i` and
-/// `2i + 1` of its group), every stream's next normal number at once. Elsewhere each
-/// seeded lane has its own two [`NormalStream`]s. Either way each run gets the very
-/// numbers it gets alone.
+/// Every seeded channel reads two words per pair of samples, in lockstep. On AVX-512, a
+/// batch of more than one run draws them from [`chacha8::ChaCha8Streams`], one per eight
+/// lanes (lane `i`'s position and velocity channels are streams `2i` and `2i + 1` of its
+/// group). Elsewhere each seeded lane has its own two `ChaCha8Rng`s. Either way all the
+/// channels' pairs are transformed at once ([`box_muller::normal_pairs`]), and each run
+/// gets the very numbers [`NoiseChannel`] gives it alone.
 #[derive(Debug)]
 pub struct NoiseLanes<'a> {
     sources: Vec<NoiseSource<'a>>,
@@ -167,15 +229,19 @@ pub struct NoiseLanes<'a> {
     scale: Vec<f64>,
     /// The lanes that are not seeded, filled from their sources after each draw.
     unseeded: Vec<usize>,
+    /// The pairs' second numbers, channel by channel, for the next (odd) sample.
+    second: [f64; CHANNELS],
+    /// Whether the next sample is a pair's second.
+    odd: bool,
 }
 
-/// Where a [`NoiseLanes`]'s seeded numbers come from.
+/// Where a [`NoiseLanes`]'s seeded words come from.
 #[derive(Debug)]
 enum Draw {
     /// No lane is seeded.
     Nothing,
-    /// Each seeded lane's own streams.
-    PerLane(Vec<Option<[NormalStream; 2]>>),
+    /// Each seeded lane's own two channels' generators.
+    PerLane(Vec<Option<[ChaCha8Rng; 2]>>),
     /// Sixteen streams side by side per eight lanes (AVX-512).
     #[cfg(target_arch = "x86_64")]
     AllAtOnce(Vec<chacha8::ChaCha8Streams>),
@@ -198,7 +264,7 @@ impl<'a> NoiseLanes<'a> {
                         .iter()
                         .map(|s| match *s {
                             NoiseSource::Seeded { seed, run, .. } => {
-                                Some([CHANNEL_POSITION, CHANNEL_VELOCITY].map(|c| NormalStream::new(seed, run, c)))
+                                Some([CHANNEL_POSITION, CHANNEL_VELOCITY].map(|c| keyed_rng(seed, run, TAG_NOISE, c)))
                             }
                             _ => None,
                         })
@@ -206,7 +272,7 @@ impl<'a> NoiseLanes<'a> {
                 )
             })
         };
-        NoiseLanes { sources, draw, scale, unseeded }
+        NoiseLanes { sources, draw, scale, unseeded, second: [0.0; CHANNELS], odd: false }
     }
 
     /// The sixteen-stream draws, if the level is AVX-512 and there is more than one lane.
@@ -239,24 +305,16 @@ impl<'a> NoiseLanes<'a> {
     /// samples are drawn in order, index `k` at the k-th call.
     #[inline(always)]
     pub fn next_samples(&mut self, k: usize, out: &mut [[f64; 2]]) {
-        match &mut self.draw {
-            Draw::Nothing => {}
-            Draw::PerLane(streams) => {
-                for ((sample, streams), scale) in out.iter_mut().zip(streams.iter_mut()).zip(&self.scale) {
-                    if let Some([position, velocity]) = streams {
-                        *sample = [scale * position.next_normal(), scale * velocity.next_normal()];
-                    }
-                }
+        if !matches!(self.draw, Draw::Nothing) {
+            let mut first = [0.0; CHANNELS];
+            if self.odd {
+                first = self.second;
+            } else {
+                self.draw_pairs(&mut first);
             }
-            #[cfg(target_arch = "x86_64")]
-            Draw::AllAtOnce(groups) => {
-                let lanes = out.chunks_mut(LANES_PER_STREAMS).zip(self.scale.chunks(LANES_PER_STREAMS));
-                for (streams, (out, scale)) in groups.iter_mut().zip(lanes) {
-                    let normals = streams.next_normals();
-                    for (i, (sample, scale)) in out.iter_mut().zip(scale).enumerate() {
-                        *sample = [scale * normals[2 * i], scale * normals[2 * i + 1]];
-                    }
-                }
+            self.odd = !self.odd;
+            for (i, (sample, scale)) in out.iter_mut().zip(&self.scale).enumerate() {
+                *sample = [scale * first[2 * i], scale * first[2 * i + 1]];
             }
         }
         for &i in &self.unseeded {
@@ -268,6 +326,35 @@ impl<'a> NoiseLanes<'a> {
             };
         }
     }
+
+    /// The next pair of every channel: the first numbers into `first`, the second into
+    /// `self.second` (channels of lanes that are not seeded get numbers nobody reads).
+    #[inline(always)]
+    fn draw_pairs(&mut self, first: &mut [f64; CHANNELS]) {
+        match &mut self.draw {
+            Draw::Nothing => {}
+            Draw::PerLane(lanes) => {
+                let (mut w1, mut w2) = ([0u64; CHANNELS], [0u64; CHANNELS]);
+                for (i, lane) in lanes.iter_mut().enumerate() {
+                    if let Some(channels) = lane {
+                        for (c, rng) in channels.iter_mut().enumerate() {
+                            (w1[2 * i + c], w2[2 * i + c]) = (rng.next_u64(), rng.next_u64());
+                        }
+                    }
+                }
+                let n = 2 * lanes.len();
+                box_muller::normal_pairs(&w1[..n], &w2[..n], &mut first[..n], &mut self.second[..n]);
+            }
+            #[cfg(target_arch = "x86_64")]
+            Draw::AllAtOnce(groups) => {
+                const S: usize = chacha8::STREAMS;
+                for (g, streams) in groups.iter_mut().enumerate() {
+                    let (w1, w2) = streams.next_two_words();
+                    box_muller::normal_pairs(w1, w2, &mut first[g * S..(g + 1) * S], &mut self.second[g * S..(g + 1) * S]);
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -277,7 +364,7 @@ mod tests {
     #[test]
     fn streams_are_reproducible_and_distinct() {
         let draw = |s, r, c| {
-            let mut n = NormalStream::new(s, r, c);
+            let mut n = NoiseChannel::new(s, r, c);
             (0..4).map(|_| n.next_normal()).collect::<Vec<_>>()
         };
         assert_eq!(draw(7, 3, 0), draw(7, 3, 0));
@@ -286,11 +373,11 @@ mod tests {
         assert_ne!(draw(7, 3, 0), draw(8, 3, 0));
     }
 
-    #[test]
-    fn normal_moments() {
-        // 200k draws: the standard error of the mean is 1/√n ≈ 0.0022, of the variance √(2/n) ≈ 0.0032.
-        let mut n = NormalStream::new(1, 0, 0);
-        let xs: Vec<f64> = (0..200_000).map(|_| n.next_normal()).collect();
+    /// 200k draws of a stream: mean, variance, tails, symmetry, and the correlation of
+    /// consecutive samples (a Box–Muller pair's two numbers are independent).
+    fn check_moments(mut next: impl FnMut() -> f64) {
+        // The standard error of the mean is 1/√n ≈ 0.0022, of the variance √(2/n) ≈ 0.0032.
+        let xs: Vec<f64> = (0..200_000).map(|_| next()).collect();
         let mean = xs.iter().sum::<f64>() / xs.len() as f64;
         let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / xs.len() as f64;
         assert!(mean.abs() < 5.0 * 0.0023, "mean {mean}");
@@ -303,6 +390,25 @@ mod tests {
         // Symmetry.
         let positive = xs.iter().filter(|x| **x > 0.0).count() as f64 / xs.len() as f64;
         assert!((positive - 0.5).abs() < 5.0 * (0.25f64 / 2e5).sqrt());
+        // Pairs (2j, 2j+1): their correlation and that of their squares, each with standard error 1/√(n/2).
+        let pairs: Vec<(f64, f64)> = xs.chunks(2).map(|p| (p[0], p[1])).collect();
+        let se = 1.0 / (pairs.len() as f64).sqrt();
+        let corr = pairs.iter().map(|(a, b)| a * b).sum::<f64>() / pairs.len() as f64;
+        let corr_sq = pairs.iter().map(|(a, b)| (a * a - 1.0) * (b * b - 1.0)).sum::<f64>() / pairs.len() as f64 / 2.0;
+        assert!(corr.abs() < 5.0 * se, "pair correlation {corr}");
+        assert!(corr_sq.abs() < 5.0 * se, "correlation of the pair's squares {corr_sq}");
+    }
+
+    #[test]
+    fn measurement_noise_moments() {
+        let mut n = NoiseChannel::new(1, 0, 0);
+        check_moments(|| n.next_normal());
+    }
+
+    #[test]
+    fn axis_normal_moments() {
+        let mut n = NormalStream::with_tag(1, 0, *b"ftsmc-p1", 0);
+        check_moments(|| n.next_normal());
     }
 
     /// A batch's lanes, seeded, off and given side by side, draw what each run's own
@@ -332,9 +438,9 @@ mod tests {
             let mut lanes = NoiseLanes::new(sources.clone(), level.capped());
             #[cfg(target_arch = "x86_64")]
             assert_eq!(matches!(lanes.draw, Draw::AllAtOnce(_)), level.capped() == SimdLevel::Avx512);
-            let mut alone: Vec<Option<[NormalStream; 2]>> = (0..13u64)
+            let mut alone: Vec<Option<[NoiseChannel; 2]>> = (0..13u64)
                 .map(|i| {
-                    matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NormalStream::new(11, 100 + i, c)))
+                    matches!(sources[i as usize], NoiseSource::Seeded { .. }).then(|| [0, 1].map(|c| NoiseChannel::new(11, 100 + i, c)))
                 })
                 .collect();
             let mut drawn = [[0.0; 2]; 13];
@@ -371,7 +477,7 @@ mod tests {
         {
             let normals = standard_normals(9, &runs, 700, level.capped());
             for (run, normals) in runs.iter().zip(&normals) {
-                let [mut p, mut v] = [0, 1].map(|c| NormalStream::new(9, *run, c));
+                let [mut p, mut v] = [0, 1].map(|c| NoiseChannel::new(9, *run, c));
                 for (k, n) in normals.iter().enumerate() {
                     assert_eq!(*n, [p.next_normal(), v.next_normal()], "level {level:?} run {run} sample {k}");
                 }
