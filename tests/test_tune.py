@@ -131,11 +131,14 @@ def test_a_study_of_another_engine_or_noise_stream_is_refused(tmp_path):
     import optuna
 
     ftsmc.tune(toy_spec(trials=8), out=tmp_path, certify_n=0, progress=False)
-    storage = f"sqlite:///{tmp_path / 'study.db'}"
-    study = optuna.load_study(study_name="ftsmc-tune", storage=storage)
-    assert study.user_attrs["versions"]["noise_stream"] == ftsmc._core.NOISE_STREAM
-    study.set_user_attr("versions", {"engine_version": ftsmc._core.ENGINE_VERSION, "noise_stream": "chacha8-zig128-v1"})
-    del study
+    storage = optuna.storages.RDBStorage(f"sqlite:///{tmp_path / 'study.db'}")
+    try:
+        study = optuna.load_study(study_name="ftsmc-tune", storage=storage)
+        assert study.user_attrs["versions"]["noise_stream"] == ftsmc._core.NOISE_STREAM
+        old = {"engine_version": ftsmc._core.ENGINE_VERSION, "noise_stream": "chacha8-zig128-v1"}
+        study.set_user_attr("versions", old)
+    finally:
+        T._close_storage(storage)
     with pytest.raises(ftsmc.ParameterError, match="another engine or noise stream.*chacha8-zig128-v1") as e:
         ftsmc.tune(toy_spec(trials=12), out=tmp_path, certify_n=0, progress=False)
     assert e.value.parameter == "out"

@@ -80,7 +80,8 @@ pub fn sqrt(x: f64) -> f64 {
 
 /// `ln m` for `m ∈ [√½, √2)`: `2·atanh(f)`, `f = (m−1)/(m+1)`, by its Taylor series to f²³
 /// (|f| ≤ 0.1716, so the first term left out is below 3e-18). The series in `s = f²` is
-/// evaluated by Estrin's scheme (short dependency chains).
+/// evaluated by Estrin's scheme (short dependency chains), each `a + x·b` one fused
+/// multiply-add ([`fma`]: one rounding, one instruction in the batch paths; engine 0.2).
 #[inline(always)]
 fn ln_reduced(m: f64) -> f64 {
     let f = (m - 1.0) / (m + 1.0);
@@ -88,16 +89,17 @@ fn ln_reduced(m: f64) -> f64 {
     let s2 = s * s;
     let s4 = s2 * s2;
     let s8 = s4 * s4;
-    let a = (1.0 / 3.0 + s * (1.0 / 5.0)) + s2 * (1.0 / 7.0 + s * (1.0 / 9.0));
-    let b = (1.0 / 11.0 + s * (1.0 / 13.0)) + s2 * (1.0 / 15.0 + s * (1.0 / 17.0));
-    let c = (1.0 / 19.0 + s * (1.0 / 21.0)) + s2 * (1.0 / 23.0);
-    let series = a + s4 * b + s8 * c;
-    2.0 * f + 2.0 * f * s * series
+    let a = fma(s2, fma(s, 1.0 / 9.0, 1.0 / 7.0), fma(s, 1.0 / 5.0, 1.0 / 3.0));
+    let b = fma(s2, fma(s, 1.0 / 17.0, 1.0 / 15.0), fma(s, 1.0 / 13.0, 1.0 / 11.0));
+    let c = fma(s2, 1.0 / 23.0, fma(s, 1.0 / 21.0, 1.0 / 19.0));
+    let series = fma(s8, c, fma(s4, b, a));
+    let two_f = 2.0 * f;
+    fma(two_f * s, series, two_f)
 }
 
 /// `e^r` for `|r| ≤ 0.35`, by its Taylor series to r¹³ (remainder below 5e-18):
 /// `1 + (r + r²·q(r))`, the leading 1 added last so its rounding is the only large one;
-/// `q` by Estrin's scheme.
+/// `q` by Estrin's scheme, each `a + x·b` one fused multiply-add (engine 0.2).
 #[inline(always)]
 fn exp_reduced(r: f64) -> f64 {
     const C: [f64; 14] = [
@@ -119,11 +121,11 @@ fn exp_reduced(r: f64) -> f64 {
     let r2 = r * r;
     let r4 = r2 * r2;
     let r8 = r4 * r4;
-    let a = (C[2] + r * C[3]) + r2 * (C[4] + r * C[5]);
-    let b = (C[6] + r * C[7]) + r2 * (C[8] + r * C[9]);
-    let c = (C[10] + r * C[11]) + r2 * (C[12] + r * C[13]);
-    let q = a + r4 * b + r8 * c;
-    C[0] + (C[1] * r + r2 * q)
+    let a = fma(r2, fma(r, C[5], C[4]), fma(r, C[3], C[2]));
+    let b = fma(r2, fma(r, C[9], C[8]), fma(r, C[7], C[6]));
+    let c = fma(r2, fma(r, C[13], C[12]), fma(r, C[11], C[10]));
+    let q = fma(r8, c, fma(r4, b, a));
+    C[0] + fma(r2, q, C[1] * r)
 }
 
 /// `2^k` for an integer `k ∈ [−1022, 1023]`, from its bits.

@@ -271,8 +271,28 @@ pub fn run_with<Rec: Recorder>(
     let source = noise_source(p, noise)?;
     // One lane draws from its own streams at every level: the level only picks how.
     let noise = NoiseLanes::new(vec![source], SimdLevel::Portable);
-    let mut out = closed_loop::dispatch::<f64, Rec>(core::slice::from_ref(p), controller, noise, core::slice::from_mut(recorder), None);
+    let (ps, recorders) = (core::slice::from_ref(p), core::slice::from_mut(recorder));
+    #[cfg(target_arch = "x86_64")]
+    if SimdLevel::Avx2.capped() == SimdLevel::Avx2 {
+        // SAFETY: `capped` found AVX2 and FMA on this CPU (`SimdLevel::detect`).
+        return Ok(unsafe { dispatch_one_fma(ps, controller, noise, recorders) }.pop().expect("one run in, one out"));
+    }
+    let mut out = closed_loop::dispatch::<f64, Rec>(ps, controller, noise, recorders, None);
     Ok(out.pop().expect("one run in, one out"))
+}
+
+/// The single run compiled with FMA, so the pow kernel's fused multiply-adds are
+/// instructions rather than calls of the C library's `fma`. The values are the same:
+/// a fused multiply-add rounds once either way.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn dispatch_one_fma<Rec: Recorder>(
+    ps: &[Params],
+    controller: ControllerKind,
+    noise: NoiseLanes<'_>,
+    recorders: &mut [Rec],
+) -> Vec<(Metrics, Status)> {
+    closed_loop::dispatch::<f64, Rec>(ps, controller, noise, recorders, None)
 }
 
 /// Run the closed loop of `p` under `controller` and keep its whole trajectory.
