@@ -214,6 +214,23 @@ impl<T: Real> WindowSums<T> {
         self.max_abs = T::select(on, max_keep_nan(e.abs(), self.max_abs), self.max_abs);
     }
 
+    /// The whole run's sums of lane `i`, from its two windows: each sum `pre + post` (one
+    /// addition), the maximum the larger, NaN if either is (a run's NaN error is its last
+    /// sample). The windows partition the run's samples and intervals (an interval counts
+    /// towards its start's window), so this is the whole run.
+    fn union(pre: &Self, post: &Self, i: usize) -> WindowSums<f64> {
+        let sum = |f: fn(&Self) -> T| f(pre).lane(i) + f(post).lane(i);
+        let (x, y) = (pre.max_abs.lane(i), post.max_abs.lane(i));
+        WindowSums {
+            iae: sum(|w| w.iae),
+            ise: sum(|w| w.ise),
+            itae: sum(|w| w.itae),
+            max_abs: if x.is_nan() || y.is_nan() { f64::NAN } else { x.max(y) },
+            duration: sum(|w| w.duration),
+            stuck: sum(|w| w.stuck),
+        }
+    }
+
     fn finish(&self, i: usize) -> ErrorWindow {
         let (ise, duration) = (self.ise.lane(i), self.duration.lane(i));
         let rms = if duration > 0.0 { (ise / duration).sqrt() } else { f64::NAN };
@@ -291,7 +308,6 @@ impl<T: Real> Settling<T> {
 pub struct MetricsLanes<T: Real> {
     t_event: T,
     prev: Option<(T, T, T, T)>, // (t, e1, u, stuck): every lane alive now has pushed every earlier sample
-    whole: WindowSums<T>,
     pre: WindowSums<T>,
     post: WindowSums<T>,
     u_l2: T,
@@ -317,7 +333,6 @@ impl<T: Real> MetricsLanes<T> {
         MetricsLanes {
             t_event,
             prev: None,
-            whole: WindowSums::new(),
             pre: WindowSums::new(),
             post: WindowSums::new(),
             u_l2: zero,
@@ -341,19 +356,29 @@ impl<T: Real> MetricsLanes<T> {
     #[inline(always)]
     pub fn push_lanes(&mut self, t: f64, e1: T, u: T, s: T, sigma: T, stuck: T, on: T::Mask) {
         let t = T::splat(t);
+        // A window none of the lanes of `on` is in is skipped: its masked update would keep
+        // every lane as it is. Before and after t_event, a step updates one window, not two.
         if let Some((t0, e0, u0, stuck0)) = self.prev {
             let before = t0.lt(self.t_event);
-            self.whole.add_interval(t0, e0, stuck0, t, e1, on);
-            self.pre.add_interval(t0, e0, stuck0, t, e1, T::and(on, before));
-            self.post.add_interval(t0, e0, stuck0, t, e1, T::and(on, T::not(before)));
+            let (pre, post) = (T::and(on, before), T::and(on, T::not(before)));
+            if T::any(pre) {
+                self.pre.add_interval(t0, e0, stuck0, t, e1, pre);
+            }
+            if T::any(post) {
+                self.post.add_interval(t0, e0, stuck0, t, e1, post);
+            }
             self.u_l2 = T::select(on, self.u_l2 + T::splat(0.5) * (u0 * u0 + u * u) * (t - t0), self.u_l2);
             self.u_tv = T::select(on, self.u_tv + (u - u0).abs(), self.u_tv);
         }
         let before = t.lt(self.t_event);
-        self.whole.add_sample(e1, on);
-        self.pre.add_sample(e1, T::and(on, before));
-        self.post.add_sample(e1, T::and(on, T::not(before)));
-        self.sigma_pre.push(t, sigma, T::and(on, before));
+        let (pre, post) = (T::and(on, before), T::and(on, T::not(before)));
+        if T::any(pre) {
+            self.pre.add_sample(e1, pre);
+            self.sigma_pre.push(t, sigma, pre);
+        }
+        if T::any(post) {
+            self.post.add_sample(e1, post);
+        }
         self.u_max_abs = T::select(on, max_keep_nan(u.abs(), self.u_max_abs), self.u_max_abs);
         self.sigma.push(t, sigma, on);
         self.s.push(t, s, on);
@@ -372,8 +397,9 @@ impl<T: Real> MetricsLanes<T> {
 
     /// The metrics of lane `i`'s samples so far; `finite` says whether its run reached its end.
     pub fn finish_lane(&self, i: usize, finite: bool) -> Metrics {
+        let whole = WindowSums::union(&self.pre, &self.post, i);
         Metrics {
-            whole: self.whole.finish(i),
+            whole: whole.finish(0),
             pre: self.pre.finish(i),
             post: self.post.finish(i),
             u_l2: self.u_l2.lane(i),
@@ -383,7 +409,7 @@ impl<T: Real> MetricsLanes<T> {
             sigma_settle: self.sigma.settle(i),
             sigma_settle_pre: self.sigma_pre.settle(i),
             s_settle: self.s.settle(i),
-            stuck_share: self.whole.stuck_share(i),
+            stuck_share: whole.stuck_share(0),
             stuck_share_pre: self.pre.stuck_share(i),
             stuck_share_post: self.post.stuck_share(i),
             err_est_max: self.err_max.lane(i),
