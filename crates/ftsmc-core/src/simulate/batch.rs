@@ -89,7 +89,7 @@ pub fn run_batch_at(
             return Ok(unsafe { dispatch_avx512::<F64x8, _>(ps, controller, sources, &mut recorders, grid) })
         }
         SimdLevel::Avx512 => return Ok(unsafe { dispatch_avx512::<Pair<F64x8>, _>(ps, controller, sources, &mut recorders, grid) }),
-        SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2(ps, controller, sources, &mut recorders, grid) }),
+        SimdLevel::Avx2 => return Ok(unsafe { dispatch_avx2::<F64x8, _>(ps, controller, sources, &mut recorders, grid) }),
         SimdLevel::Portable => {}
     }
     Ok(dispatch::<F64x8, StopFlag<'_>>(ps, controller, sources, &mut recorders, grid))
@@ -110,18 +110,20 @@ unsafe fn dispatch_avx512<T: Real, Rec: Recorder>(
     dispatch::<T, Rec>(ps, controller, sources, recorders, grid)
 }
 
-/// [`dispatch`] on eight lanes compiled for AVX2 and FMA. The IEEE operations per
-/// lane are the same as on any other path (Rust never fuses a multiply and an add by
-/// itself; the one explicit fused multiply-add, in the pow kernel, rounds once on every
-/// path), so the numbers are too; only the instructions that carry them are wider.
+/// [`dispatch`] on lanes `T` compiled for AVX2 and FMA: eight lanes for a batch, one
+/// (`f64`) for a single run, whose pow kernel then has FMA instructions instead of calls of
+/// the C library's `fma`. The IEEE operations per lane are the same as on any other path
+/// (Rust never fuses a multiply and an add by itself; the explicit fused multiply-adds,
+/// in the pow kernel, round once on every path), so the numbers are too; only the
+/// instructions that carry them are wider.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn dispatch_avx2<Rec: Recorder>(
+pub(super) unsafe fn dispatch_avx2<T: Real, Rec: Recorder>(
     ps: &[Params],
     controller: ControllerKind,
     sources: NoiseLanes<'_>,
     recorders: &mut [Rec],
     grid: Option<&TimeGrid>,
 ) -> Vec<(Metrics, Status)> {
-    dispatch::<F64x8, Rec>(ps, controller, sources, recorders, grid)
+    dispatch::<T, Rec>(ps, controller, sources, recorders, grid)
 }

@@ -275,24 +275,11 @@ pub fn run_with<Rec: Recorder>(
     #[cfg(target_arch = "x86_64")]
     if SimdLevel::Avx2.capped() == SimdLevel::Avx2 {
         // SAFETY: `capped` found AVX2 and FMA on this CPU (`SimdLevel::detect`).
-        return Ok(unsafe { dispatch_one_fma(ps, controller, noise, recorders) }.pop().expect("one run in, one out"));
+        let mut out = unsafe { batch::dispatch_avx2::<f64, Rec>(ps, controller, noise, recorders, None) };
+        return Ok(out.pop().expect("one run in, one out"));
     }
     let mut out = closed_loop::dispatch::<f64, Rec>(ps, controller, noise, recorders, None);
     Ok(out.pop().expect("one run in, one out"))
-}
-
-/// The single run compiled with FMA, so the pow kernel's fused multiply-adds are
-/// instructions rather than calls of the C library's `fma`. The values are the same:
-/// a fused multiply-add rounds once either way.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn dispatch_one_fma<Rec: Recorder>(
-    ps: &[Params],
-    controller: ControllerKind,
-    noise: NoiseLanes<'_>,
-    recorders: &mut [Rec],
-) -> Vec<(Metrics, Status)> {
-    closed_loop::dispatch::<f64, Rec>(ps, controller, noise, recorders, None)
 }
 
 /// Run the closed loop of `p` under `controller` and keep its whole trajectory.
