@@ -9,6 +9,7 @@ import subprocess
 import sys
 import textwrap
 import time
+import warnings
 from pathlib import Path
 
 import pandas as pd
@@ -328,8 +329,7 @@ def test_a_damaged_part_is_named_left_out_of_read_sweep_and_recomputed(tmp_path,
     frames_equal(ref, pd.read_parquet(out))
 
 
-def test_a_part_damaged_during_the_sweep_is_caught_by_the_merge_and_recomputed(tmp_path, monkeypatch):
-    out = tmp_path / "r.parquet"
+def _rot_third_part_before_the_first_merge(monkeypatch):
     real = store.Store.merge
     calls = []
 
@@ -343,9 +343,74 @@ def test_a_part_damaged_during_the_sweep_is_caught_by_the_merge_and_recomputed(t
         return real(self, columns, row_group)
 
     monkeypatch.setattr(store.Store, "merge", rot_then_merge)
+    return calls
+
+
+def test_a_part_damaged_during_the_sweep_is_caught_by_the_merge_and_recomputed(tmp_path, monkeypatch):
+    # The merge that reads the parts back: a resumed sweep's (here every sweep's, as if resumed).
+    monkeypatch.setattr(store.Store, "merge_as_written", lambda self, columns, row_group=0: False)
+    out = tmp_path / "r.parquet"
+    calls = _rot_third_part_before_the_first_merge(monkeypatch)
     with pytest.warns(RuntimeWarning, match=r"damaged chunk .*runs 16..24.*checksum"):
         ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
     assert len(calls) == 2
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
+def test_a_fresh_sweep_merges_as_it_writes_so_a_part_damaged_on_disk_never_reaches_the_file(tmp_path, monkeypatch):
+    out = tmp_path / "r.parquet"
+    calls = _rot_third_part_before_the_first_merge(monkeypatch)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no part is read back, so none is found damaged
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    assert len(calls) == 1
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert not parts_of(out).exists()
+
+
+def test_the_file_written_ahead_equals_the_merge_of_the_parts(tmp_path, monkeypatch):
+    # Same rows, types, row groups and schema metadata, whichever way the file was made.
+    ahead, merged = tmp_path / "ahead.parquet", tmp_path / "merged.parquet"
+    ftsmc.sweep(SPEC, out=ahead, chunk_size=CHUNK)
+    monkeypatch.setattr(store.Store, "merge_as_written", lambda self, columns, row_group=0: False)
+    ftsmc.sweep(SPEC, out=merged, chunk_size=CHUNK)
+    a, b = pq.ParquetFile(ahead), pq.ParquetFile(merged)
+    assert a.schema_arrow.equals(b.schema_arrow, check_metadata=True)
+    assert a.metadata.num_row_groups == b.metadata.num_row_groups
+    frames_equal(a.read().to_pandas(), b.read().to_pandas())
+
+
+def test_parts_out_of_order_end_the_file_written_ahead_and_the_merge_reads_them(tmp_path):
+    from ftsmc.rows import column_names, columns, to_arrow
+
+    out = tmp_path / "r.parquet"
+    engine = ftsmc.SweepSpec(SPEC).engine
+    n, names = int(engine.n_runs), column_names(engine)
+
+    def part(a, b):
+        return to_arrow(columns(engine, engine.run_range(a, b, 1)))
+
+    s = store.Store.open(out, store.Key.current(engine.canonical_json, n))
+    try:
+        assert s.merge_as_written(names)
+        tmp = out.parent / s.manifest.merge_tmp
+        assert tmp.exists()
+        s.write(CHUNK, n, part(CHUNK, n))
+        assert not tmp.exists()  # out of order: the file written ahead is deleted, its name unlisted
+        assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] is None
+        s.write(0, CHUNK, part(0, CHUNK))
+        assert s.merge(names)
+    finally:
+        s.close()
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
+def test_a_sweep_stopped_early_leaves_no_file_written_ahead_and_resumes_by_the_merge(tmp_path):
+    out = tmp_path / "r.parquet"
+    unfinished(SPEC, out, 1)
+    assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] is None
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(store.TMP_SUFFIX)] == []
+    ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
     frames_equal(reference(SPEC), pd.read_parquet(out))
 
 
@@ -442,6 +507,7 @@ MERGE_SIGNAL = textwrap.dedent(
             time.sleep(0.3)
         return real(parts, part, key, columns)
     store.read_part = slow
+    store.Store.merge_as_written = lambda self, columns, row_group=0: False  # the merge a resume does
     spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
             "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
     try:
@@ -476,6 +542,55 @@ def test_a_signal_during_the_merge_leaves_no_plausible_file_and_resumes(tmp_path
         assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] == temps[0]
     with pytest.warns(RuntimeWarning, match="0 of 40 rows are missing"):
         frames_equal(reference(SPEC), ftsmc.read_sweep(out))
+    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert os.listdir(tmp_path) == ["r.parquet"]
+
+
+AHEAD_SIGNAL = textwrap.dedent(
+    """
+    import sys, time, ftsmc
+    from ftsmc import store
+    real = store.Store.write
+    def slow(self, start, end, table):
+        real(self, start, end, table)
+        if start == 16:
+            print("written", flush=True)
+            time.sleep(5)
+    store.Store.write = slow
+    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
+            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    try:
+        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
+    except KeyboardInterrupt:
+        print("interrupted", flush=True)
+        sys.exit(0)
+    print("done", flush=True)
+    """
+)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_a_signal_while_the_file_is_written_ahead_keeps_the_parts_and_resumes(tmp_path, sig):
+    out = tmp_path / "r.parquet"
+    with subprocess.Popen(
+        [sys.executable, "-c", AHEAD_SIGNAL, str(out)], stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    ) as p:
+        assert p.stdout.readline().strip() == "written"  # three parts listed and appended ahead
+        temps = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+        assert len(temps) == 1 and temps[0].startswith(".r.parquet.")
+        assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] == temps[0]
+        p.send_signal(sig)
+        rest = p.stdout.read()
+        p.wait(timeout=30)
+    assert not out.exists()
+    temps_after = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+    if sig == signal.SIGINT:
+        # The part being written is finished first, then the file written ahead is removed.
+        assert rest.strip() == "interrupted" and temps_after == []
+    else:
+        assert temps_after == temps  # named in the manifest: the next run removes it
+    assert [(p["start"], p["end"]) for p in listed_parts(out)][:3] == [(0, 8), (8, 16), (16, 24)]
     assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
     frames_equal(reference(SPEC), pd.read_parquet(out))
     assert os.listdir(tmp_path) == ["r.parquet"]

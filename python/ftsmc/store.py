@@ -27,6 +27,10 @@ exactly once, each with its row count, size, checksum and run indices. It writes
 manifest first, so a killed merge's file is removed by the next run), fsyncs
 it and renames it over ``out``. The file's schema metadata (key
 ``ftsmc.sweep``) records the key, so a finished file is recognised.
+A fresh sweep writes that temporary file as it goes (:meth:`Store.merge_as_written`):
+each part, once listed, is appended to it too, so at the end only the last row
+group is left to write and no part is read back. A resume, or parts that do not
+come in order, take the merge above, which reads and checks every part.
 
 **Never replace what is not ours.** An existing ``out`` that is not the
 finished result of this key (another spec's or engine's file, a CSV, any
@@ -588,6 +592,7 @@ class Store:
         self.manifest = manifest
         self.overwrite = overwrite
         self.name = name
+        self._ahead: _MergeAhead | None = None
 
     # -- opening ------------------------------------------------------------------------------
 
@@ -813,6 +818,77 @@ class Store:
             raise io_error(exc, tmp, self.parts, "writing") from None
         self.manifest.parts.append(Part(final, start, end, table.num_rows, len(data), _hash(data)))
         self._save()
+        if self._ahead is not None:
+            self._append_ahead(start, end, table)
+
+    def _metadata(self) -> dict[bytes, bytes]:
+        """The finished file's schema metadata: the key and the compared controllers."""
+        return {
+            META_KEY: json.dumps({"format": "ftsmc-sweep", "version": VERSION, **self.key.to_dict()}).encode(),
+            CONTROLLERS_KEY: json.dumps(controllers_metadata(self.key.spec)).encode(),
+        }
+
+    def _new_merge_tmp(self) -> tuple[Path, Any]:
+        """Record a new temporary name for ``out`` in the manifest, then create that file (exclusively)."""
+        tmp_name = f".{self.out.name}.{_token()}{TMP_SUFFIX}"
+        tmp = self.out.parent / tmp_name
+        self.manifest.merge_tmp = tmp_name
+        self._save()
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+        except OSError as exc:
+            raise io_error(exc, tmp, self.parts, "writing") from None
+        return tmp, os.fdopen(fd, "wb")
+
+    def merge_as_written(self, columns: list[str], row_group: int = MERGE_ROW_GROUP) -> bool:
+        """Write ``out``'s temporary file while the parts are written, when none is listed yet.
+
+        Each part :meth:`write` lists is appended to it as well while the parts come in run order,
+        in row groups of at least ``row_group`` rows, as :meth:`merge` would write them; the first
+        part out of order ends this, and :meth:`merge` then reads the parts. The file's name is
+        in the manifest before it exists, so a killed sweep's file is removed by the next run.
+        False (nothing started) when parts are already listed: a resume merges them.
+        """
+        if self.manifest.parts or self._ahead is not None:
+            return False
+        tmp, fh = self._new_merge_tmp()
+        self._ahead = _MergeAhead(tmp, fh, columns, row_group, self._metadata())
+        return True
+
+    def _append_ahead(self, start: int, end: int, table: pyarrow.Table) -> None:
+        ahead = self._ahead
+        assert ahead is not None
+        if start != ahead.pos:
+            self._abandon_ahead()
+            return
+        try:
+            ahead.pending.append(table.select(ahead.columns))
+            ahead.rows += table.num_rows
+            ahead.pos = end
+            if ahead.rows >= ahead.row_group:
+                ahead.writer = _flush(ahead.writer, ahead.fh, ahead.pending, ahead.rows, ahead.metadata)
+                ahead.pending, ahead.rows = [], 0
+        except BaseException as exc:
+            self._abandon_ahead()
+            if isinstance(exc, OSError):
+                raise io_error(exc, ahead.tmp, self.parts, "writing") from None
+            raise
+
+    def _abandon_ahead(self) -> None:
+        """Stop writing ahead: close and delete its file, and take its name off the manifest."""
+        ahead, self._ahead = self._ahead, None
+        if ahead is None:
+            return
+        try:
+            if ahead.writer is not None:
+                ahead.writer.close()
+        except Exception:  # noqa: BLE001 - the file is deleted next; its error does not matter
+            pass
+        finally:
+            ahead.fh.close()
+            _unlink(ahead.tmp)
+        self.manifest.merge_tmp = None
+        self._save()
 
     def merge(self, columns: list[str], row_group: int = MERGE_ROW_GROUP) -> bool:
         """Prove and merge the parts into ``out``; False (and the damaged parts dropped) when a part fails its checks."""
@@ -826,18 +902,18 @@ class Store:
             pos = p.end
         if pos != self.key.n_runs:
             raise RuntimeError(f"internal error: the parts of {self.out} end at run {pos}, not {self.key.n_runs}")
-        tmp_name = f".{self.out.name}.{_token()}{TMP_SUFFIX}"
-        tmp = self.out.parent / tmp_name
-        self.manifest.merge_tmp = tmp_name
-        self._save()
-        metadata = {
-            META_KEY: json.dumps({"format": "ftsmc-sweep", "version": VERSION, **self.key.to_dict()}).encode(),
-            CONTROLLERS_KEY: json.dumps(controllers_metadata(self.key.spec)).encode(),
-        }
+        ahead = self._ahead
+        if ahead is not None and (ahead.pos != self.key.n_runs or ahead.columns != columns):
+            self._abandon_ahead()
+            ahead = None
+        if ahead is not None:
+            self._ahead = None
+            return self._finish_merge(ahead.tmp, ahead.fh, ahead.writer, ahead.pending, ahead.rows, ahead.metadata)
+        tmp, fh = self._new_merge_tmp()
+        metadata = self._metadata()
         damaged: list[tuple[Part, str]] = []
         try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-            with os.fdopen(fd, "wb") as fh:
+            with fh:
                 writer = None
                 pending: list[Any] = []
                 rows = 0
@@ -869,12 +945,7 @@ class Store:
                 self.manifest.merge_tmp = None
                 self._drop([p for p, _ in damaged])
                 return False
-            # Someone may have put a file at `out` while we ran: check again before replacing it.
-            if self.out.is_symlink() or self.out.is_dir():
-                check_writable(self.out, self.name)
-            self._finished(self.out, self.key, self.overwrite, self.name)
-            os.replace(tmp, self.out)
-            _fsync_dir(self.out.parent)
+            self._publish(tmp)
         except BaseException as exc:
             _unlink(tmp)
             if isinstance(exc, OSError) and not isinstance(exc, ParameterError):
@@ -882,6 +953,37 @@ class Store:
             raise
         self._remove_folder()
         return True
+
+    def _finish_merge(
+        self, tmp: Path, fh: Any, writer: Any, pending: list[Any], rows: int, metadata: dict[bytes, bytes]
+    ) -> bool:
+        """The file written ahead: its last row group, fsync, then published as :meth:`merge` does."""
+        try:
+            with fh:
+                try:
+                    writer = _flush(writer, fh, pending, rows, metadata)
+                finally:
+                    if writer is not None:
+                        writer.close()
+                fh.flush()
+                os.fsync(fh.fileno())
+            self._publish(tmp)
+        except BaseException as exc:
+            _unlink(tmp)
+            if isinstance(exc, OSError) and not isinstance(exc, ParameterError):
+                raise io_error(exc, tmp, self.parts, "writing") from None
+            raise
+        self._remove_folder()
+        return True
+
+    def _publish(self, tmp: Path) -> None:
+        """Rename the complete, fsynced ``tmp`` over ``out``, once ``out`` is checked again."""
+        # Someone may have put a file at `out` while we ran: check again before replacing it.
+        if self.out.is_symlink() or self.out.is_dir():
+            check_writable(self.out, self.name)
+        self._finished(self.out, self.key, self.overwrite, self.name)
+        os.replace(tmp, self.out)
+        _fsync_dir(self.out.parent)
 
     def _remove_folder(self) -> None:
         """After a merge: empty the manifest, move the folder aside (one rename), then delete what is ours in it.
@@ -917,10 +1019,31 @@ class Store:
             )
 
     def close(self) -> None:
-        """Release the lock."""
+        """Release the lock (a file written ahead and not merged is deleted first)."""
+        if self._ahead is not None:
+            try:
+                self._abandon_ahead()
+            except OSError:
+                pass  # its file is gone; a name left in the manifest is harmless (the next run unlinks it)
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
+
+
+@dataclass
+class _MergeAhead:
+    """``out``'s temporary file while a fresh sweep writes its parts (:meth:`Store.merge_as_written`)."""
+
+    tmp: Path
+    fh: Any
+    columns: list[str]
+    row_group: int
+    metadata: dict[bytes, bytes]
+    writer: Any = None
+    pending: list[Any] = field(default_factory=list)
+    rows: int = 0
+    #: The first run not yet appended.
+    pos: int = 0
 
 
 def _flush(writer: Any, fh: Any, pending: list[Any], rows: int, metadata: dict[bytes, bytes]) -> Any:

@@ -243,6 +243,51 @@ def sweep(
             store.close()
 
 
+class _PartWriter:
+    """Writes a store's parts on one thread of its own while the engine computes the next chunk.
+
+    At most one chunk waits for it, so memory stays at about three chunks. The engine
+    releases the GIL, and Parquet's encoder mostly does, so writing no longer leaves a core
+    idle between chunks. Parts are still written one by one in the order they were handed over.
+    """
+
+    def __init__(self, store: Store) -> None:
+        import queue
+        import threading
+
+        self._store = store
+        self._queue: queue.Queue[tuple[int, int, dict[str, Any]] | None] = queue.Queue(maxsize=1)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._loop, name="ftsmc-part-writer")
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while (item := self._queue.get()) is not None:
+            if self._error is None:
+                try:
+                    self._store.write(item[0], item[1], to_arrow(item[2]))
+                except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+                    self._error = exc
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+    def put(self, start: int, end: int, cols: dict[str, Any]) -> None:
+        """Hand over runs ``start .. end``; raises the error of a part written before, if any."""
+        self._raise()
+        self._queue.put((start, end, cols))
+
+    def close(self, raise_error: bool = True) -> None:
+        """Wait until every chunk handed over is written; then raise the first error (``raise_error``)."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        if raise_error:
+            self._raise()
+
+
 def _run(
     spec: SweepSpec,
     engine: Any,
@@ -262,12 +307,13 @@ def _run(
     todo = store.missing() if store is not None else [(0, n_runs)]
     bar = _progress(sum(b - a for a, b in todo), progress)
     chunks: list[dict[str, Any]] = []
+    writer: _PartWriter | None = None
 
     def finish(a: int, b: int, cols: dict[str, Any]) -> bool:
         """Keep a finished chunk; False when max_seconds says to stop."""
         nonlocal done_runs
-        if store is not None:
-            store.write(a, b, to_arrow(cols))
+        if writer is not None:
+            writer.put(a, b, cols)
         else:
             chunks.append(cols)
         done_runs += b - a
@@ -303,11 +349,28 @@ def _run(
                     return False
         return True
 
+    def compute_and_write(todo: list[tuple[int, int]]) -> bool:
+        """:func:`compute`, then wait for the part writer; it finishes the chunks handed over even on error."""
+        nonlocal writer
+        if store is not None:
+            writer = _PartWriter(store)
+        try:
+            complete = compute(todo)
+        except BaseException:
+            if writer is not None:
+                writer.close(raise_error=False)
+            raise
+        if writer is not None:
+            writer.close()
+        return complete
+
     try:
-        complete = compute(todo)
+        if store is not None:
+            store.merge_as_written(names)
+        complete = compute_and_write(todo)
         # A part found damaged by the merge is dropped and its runs computed again.
         while complete and store is not None and not store.merge(names):
-            complete = compute(store.missing())
+            complete = compute_and_write(store.missing())
     finally:
         if bar is not None:
             bar.close()
