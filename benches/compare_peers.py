@@ -1,6 +1,6 @@
 """Time ftsmc against peer implementations of the same 10,000-run closed-loop workloads, in one process.
 
-    python benches/compare_peers.py [--workload mixed|ftsmc4|both] [--per-law]
+    python benches/compare_peers.py [--workload mixed|ftsmc4|both|none] [--per-law] [--scaling]
                                     [--runs 10000] [--threads 2] [--repeats 3]
 
 Workload "mixed" (four implementations):
@@ -34,6 +34,9 @@ d_amp ~ U(3, 7) N, noise on; the same RMS e1, checked on 8 noise-free runs first
 
 `--per-law` times ftsmc alone for each law of the family (ftsmc, pid, smc, ntsmc,
 sta) on the ftsmc4 axes, one law per sweep.
+
+`--scaling` times the ftsmc4 sweep on 1 thread and on `threads` threads in
+alternation, `repeats` pairs, and prints the speed-up per pair.
 
 Prints runs/s (median of `repeats` timings, with min and max) and ratios to ftsmc.
 """
@@ -370,6 +373,24 @@ def per_law(args) -> None:
         )
 
 
+def scaling(args) -> None:
+    runs, threads = args.runs, args.threads
+    ts: dict[int, list[float]] = {1: [], threads: []}
+    ftsmc.sweep(spec4(64), threads=threads, progress=False)  # warm up: pools, imports
+    for _ in range(args.repeats):
+        for n in (1, threads):
+            t0 = time.perf_counter()
+            ftsmc.sweep(spec4(runs), threads=n, progress=False)
+            ts[n].append(time.perf_counter() - t0)
+    ups = sorted(a / b for a, b in zip(ts[1], ts[threads], strict=True))
+    print(f"\nscaling: ftsmc4, {runs} runs, 1 thread and {threads} threads in alternation, {args.repeats} pairs")
+    for n, t in ts.items():
+        print(
+            f"{n:>2} thread(s): {runs / statistics.median(t):10,.0f} runs/s  ({runs / max(t):,.0f} .. {runs / min(t):,.0f})"
+        )
+    print(f"speed-up {threads}/1 per pair: median {statistics.median(ups):.2f} (min {ups[0]:.2f}, max {ups[-1]:.2f})")
+
+
 # ---------------------------------------------------------------- numpy peer
 def numpy_run(m_c: np.ndarray, is_ftsmc: np.ndarray, noise_scale: float, seed: int) -> np.ndarray:
     p = P
@@ -516,8 +537,9 @@ def mixed(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--workload", choices=("mixed", "ftsmc4", "both"), default="both")
+    ap.add_argument("--workload", choices=("mixed", "ftsmc4", "both", "none"), default="both")
     ap.add_argument("--per-law", action="store_true", help="also time ftsmc alone per law on the ftsmc4 axes")
+    ap.add_argument("--scaling", action="store_true", help="also time 1 thread against --threads on ftsmc4")
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--repeats", type=int, default=3)
@@ -537,6 +559,8 @@ def main() -> None:
         ftsmc4(args)
     if args.per_law:
         per_law(args)
+    if args.scaling:
+        scaling(args)
 
 
 if __name__ == "__main__":
