@@ -63,7 +63,7 @@ def to_arrow(cols: dict[str, Any]) -> pyarrow.Table:
     arrays = {}
     for name, values in cols.items():
         if values.dtype == object:
-            # Straight from the object array: the same strings, about 50x faster than by a list.
+            # Straight from the object array: the same strings, without a Python list in between.
             arrays[name] = pa.array(values, type=pa.string())
         else:
             arrays[name] = pa.array(values)
