@@ -596,6 +596,54 @@ def test_a_signal_while_the_file_is_written_ahead_keeps_the_parts_and_resumes(tm
     assert os.listdir(tmp_path) == ["r.parquet"]
 
 
+DOUBLE_CTRL_C = textwrap.dedent(
+    """
+    import json, sys, time, ftsmc
+    from pathlib import Path
+    from ftsmc import store
+    real = store.Store.write
+    def slow(self, start, end, table):
+        if start == 16:
+            print("writing", flush=True)
+            time.sleep(1.5)
+        real(self, start, end, table)
+    store.Store.write = slow
+    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
+            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
+    try:
+        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
+    except KeyboardInterrupt:
+        manifest = store.load_manifest(store.parts_dir(Path(sys.argv[1])))
+        print("interrupted", json.dumps([[p.start, p.end] for p in manifest.parts]), flush=True)
+        sys.exit(0)
+    print("done", flush=True)
+    """
+)
+
+
+def test_a_second_ctrl_c_still_waits_for_the_part_being_written(tmp_path):
+    # The sweep returns (and releases the store's lock) only once the parts handed over are listed.
+    out = tmp_path / "r.parquet"
+    with subprocess.Popen(
+        [sys.executable, "-c", DOUBLE_CTRL_C, str(out)], stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    ) as p:
+        try:
+            assert p.stdout.readline().strip() == "writing"
+            p.send_signal(signal.SIGINT)
+            time.sleep(0.3)
+            p.send_signal(signal.SIGINT)
+            line = p.stdout.readline().split(maxsplit=1)
+            p.wait(timeout=30)  # a writer thread left waiting for work would keep the process alive
+        finally:
+            if p.poll() is None:
+                p.kill()
+    assert line[0] == "interrupted"
+    assert [16, 24] in json.loads(line[1])
+    assert [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] == []
+    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
 def test_leftover_temporary_files_are_removed_by_name_and_nothing_else(tmp_path):
     out = tmp_path / "r.parquet"
     unfinished(SPEC, out, 1)

@@ -247,8 +247,8 @@ class _PartWriter:
     """Writes a store's parts on one thread of its own while the engine computes the next chunk.
 
     At most one chunk waits for it, so memory stays at about three chunks. The engine
-    releases the GIL, and Parquet's encoder mostly does, so writing no longer leaves a core
-    idle between chunks. Parts are still written one by one in the order they were handed over.
+    releases the GIL while it computes, so a part is written while the next chunk computes
+    instead of between chunks. Parts are still written one by one, in the order handed over.
     """
 
     def __init__(self, store: Store) -> None:
@@ -258,6 +258,7 @@ class _PartWriter:
         self._store = store
         self._queue: queue.Queue[tuple[int, int, dict[str, Any]] | None] = queue.Queue(maxsize=1)
         self._error: BaseException | None = None
+        self._stopping = False
         self._thread = threading.Thread(target=self._loop, name="ftsmc-part-writer")
         self._thread.start()
 
@@ -280,12 +281,24 @@ class _PartWriter:
         self._queue.put((start, end, cols))
 
     def close(self, raise_error: bool = True) -> None:
-        """Wait until every chunk handed over is written; then raise the first error (``raise_error``)."""
-        if self._thread.is_alive():
-            self._queue.put(None)
-            self._thread.join()
+        """Wait until every chunk handed over is written; then raise the first error (``raise_error``).
+
+        A Ctrl-C while waiting does not cut the wait short (at most two parts are left to write):
+        the store must not be closed, nor its lock released, while a part is being written.
+        """
+        interrupted = False
+        while self._thread.is_alive():
+            try:
+                if not self._stopping:
+                    self._queue.put(None)
+                    self._stopping = True
+                self._thread.join()
+            except KeyboardInterrupt:
+                interrupted = True
         if raise_error:
             self._raise()
+        if interrupted:
+            raise KeyboardInterrupt
 
 
 def _run(
