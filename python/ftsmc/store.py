@@ -57,6 +57,8 @@ import secrets
 import socket
 import time
 import warnings
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -592,7 +594,7 @@ class Store:
         self.manifest = manifest
         self.overwrite = overwrite
         self.name = name
-        self._ahead: _MergeAhead | None = None
+        self._ahead: _MergedFile | None = None
 
     # -- opening ------------------------------------------------------------------------------
 
@@ -830,7 +832,7 @@ class Store:
             CONTROLLERS_KEY: json.dumps(controllers_metadata(self.key.spec)).encode(),
         }
 
-    def _new_merge_tmp(self) -> tuple[Path, Any]:
+    def _open_merged_file(self, columns: list[str], row_group: int) -> _MergedFile:
         """Record a new temporary name for ``out`` in the manifest, then create that file (exclusively)."""
         tmp_name = f".{self.out.name}.{_token()}{TMP_SUFFIX}"
         tmp = self.out.parent / tmp_name
@@ -840,7 +842,18 @@ class Store:
             fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except OSError as exc:
             raise io_error(exc, tmp, self.parts, "writing") from None
-        return tmp, os.fdopen(fd, "wb")
+        return _MergedFile(tmp, os.fdopen(fd, "wb"), columns, row_group, self._metadata())
+
+    @contextmanager
+    def _writing(self, merged: _MergedFile, cleanup: Callable[[], None]) -> Iterator[None]:
+        """On any error: ``cleanup()`` (which removes ``merged``'s file), then an OSError names that file."""
+        try:
+            yield
+        except BaseException as exc:
+            cleanup()
+            if isinstance(exc, OSError) and not isinstance(exc, ParameterError):
+                raise io_error(exc, merged.tmp, self.parts, "writing") from None
+            raise
 
     def merge_as_written(self, columns: list[str], row_group: int = MERGE_ROW_GROUP) -> bool:
         """Write ``out``'s temporary file while the parts are written, when none is listed yet.
@@ -853,42 +866,22 @@ class Store:
         """
         if self.manifest.parts or self._ahead is not None:
             return False
-        tmp, fh = self._new_merge_tmp()
-        self._ahead = _MergeAhead(tmp, fh, columns, row_group, self._metadata())
+        self._ahead = self._open_merged_file(columns, row_group)
         return True
 
     def _append_ahead(self, start: int, end: int, table: pyarrow.Table) -> None:
         ahead = self._ahead
         assert ahead is not None
-        if start != ahead.pos:
-            self._abandon_ahead()
-            return
-        try:
-            ahead.pending.append(table.select(ahead.columns))
-            ahead.rows += table.num_rows
-            ahead.pos = end
-            if ahead.rows >= ahead.row_group:
-                ahead.writer = _flush(ahead.writer, ahead.fh, ahead.pending, ahead.rows, ahead.metadata)
-                ahead.pending, ahead.rows = [], 0
-        except BaseException as exc:
-            self._abandon_ahead()
-            if isinstance(exc, OSError):
-                raise io_error(exc, ahead.tmp, self.parts, "writing") from None
-            raise
+        with self._writing(ahead, self._abandon_ahead):
+            if not ahead.append(start, end, table):
+                self._abandon_ahead()
 
     def _abandon_ahead(self) -> None:
         """Stop writing ahead: close and delete its file, and take its name off the manifest."""
         ahead, self._ahead = self._ahead, None
         if ahead is None:
             return
-        try:
-            if ahead.writer is not None:
-                ahead.writer.close()
-        except Exception:  # noqa: BLE001 - the file is deleted next; its error does not matter
-            pass
-        finally:
-            ahead.fh.close()
-            _unlink(ahead.tmp)
+        ahead.discard()
         self.manifest.merge_tmp = None
         self._save()
 
@@ -907,74 +900,27 @@ class Store:
         ahead = self._ahead
         if ahead is not None and (ahead.pos != self.key.n_runs or ahead.columns != columns):
             self._abandon_ahead()
-            ahead = None
-        if ahead is not None:
-            self._ahead = None
-            return self._finish_merge(ahead.tmp, ahead.fh, ahead.writer, ahead.pending, ahead.rows, ahead.metadata)
-        tmp, fh = self._new_merge_tmp()
-        metadata = self._metadata()
-        damaged: list[tuple[Part, str]] = []
-        try:
-            with fh:
-                writer = None
-                pending: list[Any] = []
-                rows = 0
-                try:
-                    for p in parts:
-                        table, why = read_part(self.parts, p, self.key, columns)
-                        if table is None:
-                            damaged.append((p, why))
-                            continue
-                        if damaged:
-                            continue  # only finding the rest of the damage now
-                        pending.append(table)
-                        rows += table.num_rows
-                        if rows >= row_group:
-                            writer = _flush(writer, fh, pending, rows, metadata)
-                            pending, rows = [], 0
-                    if not damaged:
-                        writer = _flush(writer, fh, pending, rows, metadata)
-                finally:
-                    if writer is not None:
-                        writer.close()
-                if not damaged:
-                    fh.flush()
-                    os.fsync(fh.fileno())
+        merged, self._ahead = self._ahead, None
+        if merged is None:  # read the parts back, checking each
+            merged = self._open_merged_file(columns, row_group)
+            damaged: list[tuple[Part, str]] = []
+            with self._writing(merged, merged.discard):
+                for p in parts:
+                    table, why = read_part(self.parts, p, self.key, columns)
+                    if table is None:
+                        damaged.append((p, why))
+                    elif not damaged:  # past the first damage, only finding the rest of it
+                        merged.append(p.start, p.end, table)
             if damaged:
-                _unlink(tmp)
+                merged.discard()
                 for part, why in damaged:
                     _damage_warning(self.out, part, why, "it is removed and its runs are computed again")
                 self.manifest.merge_tmp = None
                 self._drop([p for p, _ in damaged])
                 return False
-            self._publish(tmp)
-        except BaseException as exc:
-            _unlink(tmp)
-            if isinstance(exc, OSError) and not isinstance(exc, ParameterError):
-                raise io_error(exc, tmp, self.parts, "writing") from None
-            raise
-        self._remove_folder()
-        return True
-
-    def _finish_merge(
-        self, tmp: Path, fh: Any, writer: Any, pending: list[Any], rows: int, metadata: dict[bytes, bytes]
-    ) -> bool:
-        """The file written ahead: its last row group, fsync, then published as :meth:`merge` does."""
-        try:
-            with fh:
-                try:
-                    writer = _flush(writer, fh, pending, rows, metadata)
-                finally:
-                    if writer is not None:
-                        writer.close()
-                fh.flush()
-                os.fsync(fh.fileno())
-            self._publish(tmp)
-        except BaseException as exc:
-            _unlink(tmp)
-            if isinstance(exc, OSError) and not isinstance(exc, ParameterError):
-                raise io_error(exc, tmp, self.parts, "writing") from None
-            raise
+        with self._writing(merged, merged.discard):
+            merged.finish()
+            self._publish(merged.tmp)
         self._remove_folder()
         return True
 
@@ -1045,12 +991,17 @@ def _encoding(schema: pyarrow.Schema) -> dict[str, Any]:
 
 
 @dataclass
-class _MergeAhead:
-    """``out``'s temporary file while a fresh sweep writes its parts (:meth:`Store.merge_as_written`)."""
+class _MergedFile:
+    """``out``'s temporary file while it is written: parts appended in run order, in row groups.
+
+    Written ahead while a fresh sweep keeps its parts (:meth:`Store.merge_as_written`), or
+    from the parts read back (:meth:`Store.merge`).
+    """
 
     tmp: Path
     fh: Any
     columns: list[str]
+    #: Rows per row group, at least (memory while merging is bounded by it).
     row_group: int
     metadata: dict[bytes, bytes]
     writer: Any = None
@@ -1059,18 +1010,54 @@ class _MergeAhead:
     #: The first run not yet appended.
     pos: int = 0
 
+    def append(self, start: int, end: int, table: pyarrow.Table) -> bool:
+        """Append runs ``start .. end``; False (nothing appended) when they do not come next."""
+        if start != self.pos:
+            return False
+        self.pending.append(table.select(self.columns))
+        self.rows += table.num_rows
+        self.pos = end
+        if self.rows >= self.row_group:
+            self._flush()
+        return True
 
-def _flush(writer: Any, fh: Any, pending: list[Any], rows: int, metadata: dict[bytes, bytes]) -> Any:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    def _flush(self) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
 
-    if not pending:
-        return writer
-    table = pa.concat_tables(pending)
-    if writer is None:
-        writer = pq.ParquetWriter(fh, table.schema.with_metadata(metadata), **_encoding(table.schema))
-    writer.write_table(table.replace_schema_metadata(metadata), row_group_size=max(rows, 1))
-    return writer
+        if not self.pending:
+            return
+        table = pa.concat_tables(self.pending)
+        if self.writer is None:
+            self.writer = pq.ParquetWriter(
+                self.fh, table.schema.with_metadata(self.metadata), **_encoding(table.schema)
+            )
+        self.writer.write_table(table.replace_schema_metadata(self.metadata), row_group_size=max(self.rows, 1))
+        self.pending, self.rows = [], 0
+
+    def finish(self) -> None:
+        """The last row group, the footer, fsync; the file is closed and complete."""
+        with self.fh:
+            try:
+                self._flush()
+            finally:
+                writer, self.writer = self.writer, None
+                if writer is not None:
+                    writer.close()
+            self.fh.flush()
+            os.fsync(self.fh.fileno())
+
+    def discard(self) -> None:
+        """Close and delete the file (never another: its name carries our token)."""
+        try:
+            if self.writer is not None:
+                self.writer.close()
+        except Exception:  # noqa: BLE001 - the file is deleted next; its error does not matter
+            pass
+        finally:
+            self.writer = None
+            self.fh.close()
+            _unlink(self.tmp)
 
 
 # ---------------------------------------------------------------------------------------------
