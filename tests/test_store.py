@@ -496,10 +496,28 @@ def test_a_full_disk_names_the_file_keeps_the_chunks_and_says_to_rerun(tmp_path,
     frames_equal(reference(DISK_SPEC), pd.read_parquet(out))
 
 
-MERGE_SIGNAL = textwrap.dedent(
+def interruptible_sweep(patch: str, on_interrupt: str = 'print("interrupted", flush=True)') -> str:
+    """A script that applies ``patch`` to ftsmc, then sweeps SPEC into argv[1] (chunks of CHUNK, one thread).
+
+    It prints ``done`` when the sweep finishes; on KeyboardInterrupt it runs ``on_interrupt`` and exits 0.
     """
-    import sys, time, ftsmc
-    from ftsmc import store
+    body = textwrap.indent(textwrap.dedent(on_interrupt).strip(), " " * 4)
+    return (
+        "import json, sys, time, ftsmc\n"
+        "from pathlib import Path\n"
+        "from ftsmc import store\n"
+        f"{textwrap.dedent(patch).strip()}\n"
+        "try:\n"
+        f"    ftsmc.sweep({SPEC!r}, out=sys.argv[1], threads=1, chunk_size={CHUNK})\n"
+        "except KeyboardInterrupt:\n"
+        f"{body}\n"
+        "    sys.exit(0)\n"
+        'print("done", flush=True)\n'
+    )
+
+
+MERGE_SIGNAL = interruptible_sweep(
+    """
     real = store.read_part
     def slow(parts, part, key, columns=None):
         if columns is not None:  # only the merge passes the columns
@@ -508,14 +526,6 @@ MERGE_SIGNAL = textwrap.dedent(
         return real(parts, part, key, columns)
     store.read_part = slow
     store.Store.merge_as_written = lambda self, columns, row_group=0: False  # the merge a resume does
-    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
-            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
-    try:
-        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
-    except KeyboardInterrupt:
-        print("interrupted", flush=True)
-        sys.exit(0)
-    print("done", flush=True)
     """
 )
 
@@ -547,10 +557,8 @@ def test_a_signal_during_the_merge_leaves_no_plausible_file_and_resumes(tmp_path
     assert os.listdir(tmp_path) == ["r.parquet"]
 
 
-AHEAD_SIGNAL = textwrap.dedent(
+AHEAD_SIGNAL = interruptible_sweep(
     """
-    import sys, time, ftsmc
-    from ftsmc import store
     real = store.Store.write
     def slow(self, start, end, table):
         real(self, start, end, table)
@@ -558,14 +566,6 @@ AHEAD_SIGNAL = textwrap.dedent(
             print("written", flush=True)
             time.sleep(5)
     store.Store.write = slow
-    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
-            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
-    try:
-        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
-    except KeyboardInterrupt:
-        print("interrupted", flush=True)
-        sys.exit(0)
-    print("done", flush=True)
     """
 )
 
@@ -596,11 +596,8 @@ def test_a_signal_while_the_file_is_written_ahead_keeps_the_parts_and_resumes(tm
     assert os.listdir(tmp_path) == ["r.parquet"]
 
 
-DOUBLE_CTRL_C = textwrap.dedent(
+DOUBLE_CTRL_C = interruptible_sweep(
     """
-    import json, sys, time, ftsmc
-    from pathlib import Path
-    from ftsmc import store
     real = store.Store.write
     def slow(self, start, end, table):
         if start == 16:
@@ -608,16 +605,11 @@ DOUBLE_CTRL_C = textwrap.dedent(
             time.sleep(1.5)
         real(self, start, end, table)
     store.Store.write = slow
-    spec = {"run": "noisy_mass", "controllers": ["ftsmc", "pid"], "samples": 20, "seed": 5, "set": {"t_end": 0.2},
-            "axes": [{"name": "m_c", "uniform": [0.6, 1.2]}]}
-    try:
-        ftsmc.sweep(spec, out=sys.argv[1], threads=1, chunk_size=8)
-    except KeyboardInterrupt:
-        manifest = store.load_manifest(store.parts_dir(Path(sys.argv[1])))
-        print("interrupted", json.dumps([[p.start, p.end] for p in manifest.parts]), flush=True)
-        sys.exit(0)
-    print("done", flush=True)
-    """
+    """,
+    on_interrupt="""
+    manifest = store.load_manifest(store.parts_dir(Path(sys.argv[1])))
+    print("interrupted", json.dumps([[p.start, p.end] for p in manifest.parts]), flush=True)
+    """,
 )
 
 
