@@ -405,6 +405,27 @@ def test_parts_out_of_order_end_the_file_written_ahead_and_the_merge_reads_them(
     frames_equal(reference(SPEC), pd.read_parquet(out))
 
 
+def test_a_dead_writers_file_written_ahead_goes_when_out_is_found_finished(tmp_path):
+    # OTHER's writer dies (its lock freed, nothing cleaned) after one part, beside SPEC's finished file.
+    from ftsmc.rows import column_names, columns, to_arrow
+
+    out = tmp_path / "r.parquet"
+    ftsmc.sweep(SPEC, out=out)
+    engine = ftsmc.SweepSpec(OTHER).engine
+    s = store.Store.open(out, store.Key.current(engine.canonical_json, int(engine.n_runs)), overwrite=True)
+    assert s.merge_as_written(column_names(engine))
+    s.write(0, CHUNK, to_arrow(columns(engine, engine.run_range(0, CHUNK, 1))))
+    tmp = out.parent / s.manifest.merge_tmp
+    s._ahead.fh.close()  # died: the kernel closes its files and drops the lock; no cleanup runs
+    os.close(s._fd)
+    assert tmp.exists()
+    assert ftsmc.sweep(SPEC, out=out) == out  # finished: returned as is
+    assert not tmp.exists()  # the dead writer's temporary file is gone...
+    assert [(p["start"], p["end"]) for p in listed_parts(out)] == [(0, CHUNK)]  # ...its finished part kept
+    assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] is None
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
 def test_a_sweep_stopped_early_leaves_no_file_written_ahead_and_resumes_by_the_merge(tmp_path):
     out = tmp_path / "r.parquet"
     unfinished(SPEC, out, 1)

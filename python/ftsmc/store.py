@@ -649,23 +649,33 @@ class Store:
 
     @classmethod
     def _tidy(cls, out: Path, key: Key, name: str) -> None:
-        """``out`` is finished: remove a folder of this key left by a merge killed before its cleanup."""
+        """``out`` is finished: remove a folder of this key left by a merge killed before its cleanup.
+
+        Another sweep's unfinished folder is kept, but its dead writer's temporary files go (its
+        merge file written ahead can be as big as the parts): its resume would remove them too.
+        """
         parts = parts_dir(out)
         try:
             manifest = load_manifest(parts)
         except NotOurs:
             return  # no folder, or not ours: leave it
-        if manifest.key != key:
-            return  # another sweep's unfinished folder: not ours to remove
         try:
             fd = _take_lock(parts, out, name)
         except ParameterError:
             return  # a writer is in it now
         if fd is None:
             return
-        store = cls(out, key, fd, load_manifest(parts), False, name)
         try:
-            store._remove_folder()
+            manifest = load_manifest(parts)  # again, now that it cannot change under us
+        except NotOurs:
+            os.close(fd)
+            return
+        store = cls(out, manifest.key, fd, manifest, False, name)
+        try:
+            if manifest.key == key:
+                store._remove_folder()
+            else:
+                store._clean_leftovers()
         finally:
             store.close()
 
@@ -756,13 +766,16 @@ class Store:
             self._drop([p for p, _ in damaged])
 
     def _discard_parts(self) -> None:
+        """A new, empty manifest of this key. The old merge file goes first: only the old
+        manifest names it, so a kill after the new one is saved would leave it behind for good.
+        Unlisted parts left by such a kill are found by their names (:meth:`_clean_leftovers`)."""
         old = self.manifest
+        if old.merge_tmp:
+            _unlink(self.out.parent / old.merge_tmp)
         self.manifest = Manifest(self.key)
         self._save()
         for part in old.parts:
             _unlink(self.parts / part.file)
-        if old.merge_tmp:
-            _unlink(self.out.parent / old.merge_tmp)
 
     def _clean_leftovers(self) -> None:
         """Remove our temporary files (by name) and unlisted parts (by name): never anything else."""
