@@ -621,7 +621,7 @@ DOUBLE_CTRL_C = interruptible_sweep(
     """
     real = store.Store.write
     def slow(self, start, end, table):
-        if start == 16:
+        if start == int(sys.argv[2]):
             print("writing", flush=True)
             time.sleep(1.5)
         real(self, start, end, table)
@@ -634,14 +634,22 @@ DOUBLE_CTRL_C = interruptible_sweep(
 )
 
 
-def test_a_second_ctrl_c_still_waits_for_the_part_being_written(tmp_path):
+@pytest.mark.parametrize("slow_part", [16, 32])
+def test_a_second_ctrl_c_still_waits_for_the_part_being_written(tmp_path, slow_part):
     # The sweep returns (and releases the store's lock) only once the parts handed over are listed.
+    # Part 16 is written while the engine computes on: the Ctrl-Cs reach the hand-over (queue.put).
+    # Part 32 is the last: both reach the wait for the writer, where on Python <= 3.12 an
+    # interrupted Thread.join marks the still running writer as stopped.
     out = tmp_path / "r.parquet"
     with subprocess.Popen(
-        [sys.executable, "-c", DOUBLE_CTRL_C, str(out)], stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
+        [sys.executable, "-c", DOUBLE_CTRL_C, str(out), str(slow_part)],
+        stdout=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
     ) as p:
         try:
             assert p.stdout.readline().strip() == "writing"
+            time.sleep(0.1)
             p.send_signal(signal.SIGINT)
             time.sleep(0.3)
             p.send_signal(signal.SIGINT)
@@ -651,7 +659,7 @@ def test_a_second_ctrl_c_still_waits_for_the_part_being_written(tmp_path):
             if p.poll() is None:
                 p.kill()
     assert line[0] == "interrupted"
-    assert [16, 24] in json.loads(line[1])
+    assert [slow_part, slow_part + 8] in json.loads(line[1])
     assert [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] == []
     assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
     frames_equal(reference(SPEC), pd.read_parquet(out))

@@ -259,16 +259,23 @@ class _PartWriter:
         self._queue: queue.Queue[tuple[int, int, dict[str, Any]] | None] = queue.Queue(maxsize=1)
         self._error: BaseException | None = None
         self._stopping = False
+        # Waited on instead of Thread.join: on Python <= 3.12 a join cut short by Ctrl-C marks a
+        # thread that is still running as stopped (CPython's bpo-45274 handler releases the lock
+        # the running thread holds), so is_alive() and join() would return while a part is written.
+        self._done = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ftsmc-part-writer")
         self._thread.start()
 
     def _loop(self) -> None:
-        while (item := self._queue.get()) is not None:
-            if self._error is None:
-                try:
-                    self._store.write(item[0], item[1], to_arrow(item[2]))
-                except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
-                    self._error = exc
+        try:
+            while (item := self._queue.get()) is not None:
+                if self._error is None:
+                    try:
+                        self._store.write(item[0], item[1], to_arrow(item[2]))
+                    except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+                        self._error = exc
+        finally:
+            self._done.set()
 
     def _raise(self) -> None:
         if self._error is not None:
@@ -287,12 +294,12 @@ class _PartWriter:
         the store must not be closed, nor its lock released, while a part is being written.
         """
         interrupted = False
-        while self._thread.is_alive():
+        while not self._done.is_set():
             try:
                 if not self._stopping:
                     self._queue.put(None)
                     self._stopping = True
-                self._thread.join()
+                self._done.wait()
             except KeyboardInterrupt:
                 interrupted = True
         if raise_error:
