@@ -1,4 +1,4 @@
-"""Faults: SIGKILL while writing Parquet, Ctrl-C during one long run, work too big to start."""
+"""Faults: SIGKILL or Ctrl-C while writing Parquet, Ctrl-C during one long run, work too big to start."""
 
 import os
 import random
@@ -145,6 +145,183 @@ def test_sigkill_campaign(tmp_path):
     stats = kill_and_resume(tmp_path, trials=trials, rng=random.Random(int(os.environ.get("FTSMC_KILL_SEED", "1"))))
     print("\nkill-and-resume:", stats)
     assert stats["rows_lost"] == 0
+
+
+#: The writer of the Ctrl-C campaign: it records the chunks the sweep handed to its part
+#: writer, and each part takes 20 ms more to write (a slow disk), so that a Ctrl-C often
+#: lands while the sweep waits for a part. On KeyboardInterrupt it prints what was handed
+#: over and what the manifest lists.
+INTERRUPTED_WRITER = textwrap.dedent(
+    """
+    import faulthandler, json, signal, sys, time, ftsmc
+    import pandas, pyarrow.parquet  # imported before the clock starts
+    from pathlib import Path
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # the test's view of a hang
+    from ftsmc import store, sweeps
+    handed = []
+    real_put = sweeps._PartWriter.put
+    def put(self, a, b, cols):
+        real_put(self, a, b, cols)
+        handed.append([a, b])
+    sweeps._PartWriter.put = put
+    real_write = store.Store.write
+    def write(self, a, b, table):
+        time.sleep(0.02)
+        real_write(self, a, b, table)
+    store.Store.write = write
+    spec = json.loads(sys.argv[2])
+    print("started", flush=True)
+    try:
+        ftsmc.sweep(spec, threads=1, out=sys.argv[1], chunk_size=int(sys.argv[3]), progress=False)
+    except KeyboardInterrupt:
+        folder = store.parts_dir(Path(sys.argv[1]))
+        listed = [[q.start, q.end] for q in store.load_manifest(folder).parts] if folder.exists() else []
+        print("interrupted", json.dumps({"handed": handed, "listed": listed}), flush=True)
+        sys.exit(0)
+    print("done", flush=True)
+    """
+)
+
+
+def interrupt_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dict:
+    """Ctrl-C a writing sweep once or twice (the second 0..60 ms after the first) at `trials`
+    random moments. Each time the sweep must return within the timeout (no thread left
+    waiting), with every chunk it had handed to its part writer listed in the manifest, no
+    temporary file left, and its lock free: the resume must give the uninterrupted rows.
+    """
+    import json
+
+    reference = ftsmc.sweep(KILL_SPEC)
+    args = [sys.executable, "-c", INTERRUPTED_WRITER, "", json.dumps(KILL_SPEC), str(CHUNK)]
+    outcomes = {"interrupted": 0, "done": 0, "two ctrl-c": 0, "chunks handed over": 0}
+    duration = None
+    for trial in range(trials):
+        out = tmp_path / f"int-{trial}.parquet"
+        args[3] = str(out)
+        with subprocess.Popen(
+            args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint
+        ) as p:
+            try:
+                assert p.stdout.readline().strip() == "started"
+                t0 = time.perf_counter()
+                if duration is None:  # the first trial runs uninterrupted: the sweep's length
+                    line = p.stdout.readline().split(maxsplit=1)
+                    duration = time.perf_counter() - t0
+                else:
+                    time.sleep(rng.uniform(0.0, 1.1 * duration))
+                    p.send_signal(signal.SIGINT)
+                    if rng.random() < 0.5:
+                        time.sleep(rng.uniform(0.0, 0.06))
+                        p.send_signal(signal.SIGINT)
+                        outcomes["two ctrl-c"] += 1
+                    line = p.stdout.readline().split(maxsplit=1)
+                try:
+                    p.wait(timeout=30)  # a writer thread waiting for work forever would keep it alive
+                except subprocess.TimeoutExpired:
+                    p.send_signal(signal.SIGUSR1)
+                    time.sleep(1.0)
+                    p.kill()
+                    pytest.fail(f"trial {trial}: the sweep hung after Ctrl-C; its threads:\n{p.stderr.read()}")
+            finally:
+                if p.poll() is None:
+                    p.kill()
+        # A Ctrl-C after the sweep returned, while the script prints, ends it without a line.
+        assert p.returncode in (0, -signal.SIGINT) and (line or p.returncode != 0), (line, p.returncode)
+        if line and line[0] == "interrupted":
+            record = json.loads(line[1])
+            missing = [r for r in record["handed"] if r not in record["listed"]]
+            assert not missing, f"trial {trial}: handed over, not listed when the sweep returned: {missing}"
+            outcomes["interrupted"] += 1
+            outcomes["chunks handed over"] += len(record["handed"])
+        else:
+            outcomes["done"] += 1
+        assert [n for n in os.listdir(tmp_path) if n.startswith(f".{out.name}.")] == []
+        if out.with_name(out.name + ".parts").exists():
+            assert not list(out.with_name(out.name + ".parts").glob("*" + store.TMP_SUFFIX))
+        assert ftsmc.sweep(KILL_SPEC, out=out, threads=1, chunk_size=CHUNK) == out  # the lock is free
+        frames_equal(reference, pd.read_parquet(out))
+    return outcomes
+
+
+def test_ctrl_c_while_writing_keeps_every_chunk_handed_over(tmp_path):
+    stats = interrupt_and_resume(tmp_path, trials=6, rng=random.Random(20261216))
+    assert stats["interrupted"] >= 1, stats  # not vacuous: some Ctrl-C landed in the sweep
+
+
+@pytest.mark.slow
+def test_ctrl_c_campaign(tmp_path):
+    """FTSMC_INT_TRIALS random Ctrl-Cs, one or two at a time (default 40)."""
+    trials = int(os.environ.get("FTSMC_INT_TRIALS", "40"))
+    stats = interrupt_and_resume(tmp_path, trials=trials, rng=random.Random(int(os.environ.get("FTSMC_INT_SEED", "1"))))
+    print("\nctrl-c-and-resume:", stats)
+    assert stats["interrupted"] >= 1
+
+
+@pytest.fixture
+def python_sigint():
+    """SIGINT raises KeyboardInterrupt in this process (Python's own handler), whatever the run inherited."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
+def test_a_ctrl_c_in_a_critical_section_acts_as_it_ends_and_later_ones_are_dropped(python_sigint):
+    from ftsmc.sweeps import _CtrlC
+
+    reached = []
+    with _CtrlC() as ctrl_c:
+        assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+        with pytest.raises(KeyboardInterrupt):
+            with ctrl_c.held():
+                signal.raise_signal(signal.SIGINT)
+                reached.append("the rest of the section")
+        assert reached == ["the rest of the section"]
+        # The KeyboardInterrupt is on its way: the cleanup's Ctrl-Cs, held or not, are dropped.
+        try:
+            signal.raise_signal(signal.SIGINT)
+            with ctrl_c.held():
+                signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            pytest.fail("a Ctrl-C during the cleanup of the first cut the cleanup short")
+        reached.append("cleanup")
+    assert reached[-1] == "cleanup" and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with pytest.raises(KeyboardInterrupt), _CtrlC():
+        signal.raise_signal(signal.SIGINT)  # outside a section: at once
+
+
+def test_a_users_sigint_handler_that_only_takes_note_runs_for_each_ctrl_c():
+    from ftsmc.sweeps import _CtrlC
+
+    calls = []
+    before = signal.signal(signal.SIGINT, lambda signum, frame: calls.append(signum))
+    try:
+        with _CtrlC() as ctrl_c:
+            signal.raise_signal(signal.SIGINT)
+            with ctrl_c.held():
+                signal.raise_signal(signal.SIGINT)
+                assert len(calls) == 1  # held until the section ends
+            signal.raise_signal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert calls == [signal.SIGINT] * 3
+
+
+def test_the_ctrl_c_guard_keeps_out_of_the_way_where_no_ctrl_c_can_come():
+    import threading
+
+    from ftsmc.sweeps import _CtrlC
+
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)  # ignored: no KeyboardInterrupt to hold
+    try:
+        with _CtrlC():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
+    seen = []
+    worker = threading.Thread(target=lambda: seen.append(_CtrlC().__enter__()._previous))
+    worker.start()
+    worker.join()
+    assert seen == [None]  # off the main thread (where signal.signal would raise): nothing installed
 
 
 def test_ctrl_c_stops_one_long_simulate_within_a_second():

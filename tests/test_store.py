@@ -435,6 +435,28 @@ def test_a_sweep_stopped_early_leaves_no_file_written_ahead_and_resumes_by_the_m
     frames_equal(reference(SPEC), pd.read_parquet(out))
 
 
+@pytest.mark.parametrize("when", ["made, not yet handed over", "handed over"])
+def test_a_ctrl_c_as_the_file_written_ahead_is_made_leaves_no_file_and_resumes(tmp_path, monkeypatch, when):
+    # A Ctrl-C between the file's creation and its hand-over to the store left it beside out
+    # (named in the manifest, so only the next run removed it): the close now finds it by name.
+    out = tmp_path / "r.parquet"
+    real = store._MergedFile
+
+    def interrupted(*args, **kwargs):
+        if when == "handed over":
+            real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(store, "_MergedFile", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    monkeypatch.undo()
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(store.TMP_SUFFIX)] == []
+    assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] is None
+    ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+
+
 def test_foreign_files_in_our_folder_are_ignored_and_kept(tmp_path):
     out = tmp_path / "r.parquet"
     unfinished(SPEC, out, 2)

@@ -852,10 +852,14 @@ class Store:
         self.manifest.merge_tmp = tmp_name
         self._save()
         try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+            fh = os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644), "wb")
         except OSError as exc:
             raise io_error(exc, tmp, self.parts, "writing") from None
-        return _MergedFile(tmp, os.fdopen(fd, "wb"), columns, row_group, self._metadata())
+        try:
+            return _MergedFile(tmp, fh, columns, row_group, self._metadata())
+        except BaseException:  # a Ctrl-C: the file itself goes when the store closes (by its name)
+            fh.close()
+            raise
 
     @contextmanager
     def _writing(self, merged: _MergedFile, cleanup: Callable[[], None]) -> Iterator[None]:
@@ -980,12 +984,18 @@ class Store:
             )
 
     def close(self) -> None:
-        """Release the lock (a file written ahead and not merged is deleted first)."""
-        if self._ahead is not None:
-            try:
+        """Release the lock. A temporary ``out`` not published (written ahead, or a merge cut short)
+        is deleted first: found by the name the manifest records before the file is made, so
+        also when a Ctrl-C came between its making and its hand-over to this store."""
+        try:
+            if self._ahead is not None:
                 self._abandon_ahead()
-            except OSError:
-                pass  # its file is gone; a name left in the manifest is harmless (the next run unlinks it)
+            elif self.manifest.merge_tmp and self.parts.is_dir():
+                _unlink(self.out.parent / self.manifest.merge_tmp)
+                self.manifest.merge_tmp = None
+                self._save()
+        except OSError:
+            pass  # its file is gone; a name left in the manifest is harmless (the next run unlinks it)
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None

@@ -11,6 +11,7 @@ A spec has the same structure as a TOML sweep file (see the README, "Sweeps")::
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -202,7 +203,8 @@ def sweep(
         keeps the finished chunks and says to rerun the same command.
     KeyboardInterrupt
         On Ctrl-C, within about a chunk's time (a quarter of a second); with
-        ``out``, the finished chunks are kept for ``resume``.
+        ``out``, the finished chunks are kept for ``resume``. Later Ctrl-Cs are
+        ignored until the sweep has returned, so none cuts its cleanup short.
     """
     spec = _as_spec(spec)
     engine = spec.engine
@@ -236,11 +238,80 @@ def sweep(
     )
     if path is not None and store is None:
         return path  # already this sweep's finished file
-    try:
-        return _run(spec, engine, n_threads, store, path, client, output, progress, chunk_size, max_seconds, names)
-    finally:
-        if store is not None:
-            store.close()
+    with _CtrlC() as ctrl_c:
+        try:
+            return _run(
+                spec, engine, n_threads, store, path, client, output, progress, chunk_size, max_seconds, names, ctrl_c
+            )
+        finally:
+            if store is not None:
+                with ctrl_c.held():
+                    store.close()
+
+
+class _CtrlC:
+    """Ctrl-C (SIGINT) held back while a sweep's main thread is in a critical section.
+
+    Python raises KeyboardInterrupt between any two bytecodes, so a Ctrl-C inside
+    ``queue.Queue.put`` can leave the queue's lock held, and the sweep and its part writer
+    then wait for each other forever; a second Ctrl-C inside the cleanup of the first can
+    skip the part writer's close. (Measured on double Ctrl-Cs in a sweep's first 0.2 s: 1
+    hang in 60 with a close that caught KeyboardInterrupt itself, 0 in 180 with this guard.)
+    So inside :meth:`held` a Ctrl-C is only noted, and the handler
+    installed before the sweep runs as the section ends; elsewhere, as in the engine's
+    compute, it acts at once. Once it has acted, the sweep is cleaning up: every later Ctrl-C
+    is dropped, as the KeyboardInterrupt is already on its way.
+
+    Signals reach only the main thread, and a handler that is not a Python callable
+    (ignored, or the default action) raises nothing: then this does nothing.
+    """
+
+    def __init__(self) -> None:
+        self._depth = 0
+        self._pending: tuple[int, Any] | None = None
+        self._previous: Any = None
+        self._acted = False
+
+    def __enter__(self) -> _CtrlC:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.getsignal(signal.SIGINT)
+            if callable(previous):
+                self._previous = previous
+                signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            import signal
+
+            signal.signal(signal.SIGINT, self._previous)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self._acted:
+            return
+        if self._depth:
+            self._pending = (signum, frame)
+        else:
+            try:
+                self._previous(signum, frame)
+            except BaseException:
+                self._acted = True  # a handler that only takes note (raises nothing) runs each time
+                raise
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """A critical section: a Ctrl-C inside it takes effect as it ends."""
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+            if self._depth == 0 and self._pending is not None:
+                pending, self._pending = self._pending, None
+                self._handle(*pending)
 
 
 class _PartWriter:
@@ -258,10 +329,9 @@ class _PartWriter:
         self._store = store
         self._queue: queue.Queue[tuple[int, int, dict[str, Any]] | None] = queue.Queue(maxsize=1)
         self._error: BaseException | None = None
-        self._stopping = False
-        # Waited on instead of Thread.join: on Python <= 3.12 a join cut short by Ctrl-C marks a
-        # thread that is still running as stopped (CPython's bpo-45274 handler releases the lock
-        # the running thread holds), so is_alive() and join() would return while a part is written.
+        # Waited on instead of Thread.join: on Python <= 3.12 a join cut short by an exception
+        # marks a thread that is still running as stopped (CPython's bpo-45274 handler releases
+        # the lock the running thread holds), so join() would return while a part is written.
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="ftsmc-part-writer")
         self._thread.start()
@@ -290,22 +360,14 @@ class _PartWriter:
     def close(self, raise_error: bool = True) -> None:
         """Wait until every chunk handed over is written; then raise the first error (``raise_error``).
 
-        A Ctrl-C while waiting does not cut the wait short (at most two parts are left to write):
-        the store must not be closed, nor its lock released, while a part is being written.
+        The caller holds Ctrl-C back around this ([`_CtrlC.held`]): a Ctrl-C must not cut the wait
+        short (at most two parts are left to write), as the store must not be closed, nor its lock
+        released, while a part is being written.
         """
-        interrupted = False
-        while not self._done.is_set():
-            try:
-                if not self._stopping:
-                    self._queue.put(None)
-                    self._stopping = True
-                self._done.wait()
-            except KeyboardInterrupt:
-                interrupted = True
+        self._queue.put(None)
+        self._done.wait()
         if raise_error:
             self._raise()
-        if interrupted:
-            raise KeyboardInterrupt
 
 
 def _run(
@@ -320,6 +382,7 @@ def _run(
     chunk_size: int | None,
     max_seconds: float | None,
     names: list[str],
+    ctrl_c: _CtrlC,
 ) -> Any:
     n_runs = int(engine.n_runs)
     started_at = time.perf_counter()
@@ -332,13 +395,14 @@ def _run(
     def finish(a: int, b: int, cols: dict[str, Any]) -> bool:
         """Keep a finished chunk; False when max_seconds says to stop."""
         nonlocal done_runs
-        if writer is not None:
-            writer.put(a, b, cols)
-        else:
-            chunks.append(cols)
-        done_runs += b - a
-        if bar is not None:
-            bar.update(b - a)
+        with ctrl_c.held():  # the hand-over's and the bar's locks
+            if writer is not None:
+                writer.put(a, b, cols)
+            else:
+                chunks.append(cols)
+            done_runs += b - a
+            if bar is not None:
+                bar.update(b - a)
         return max_seconds is None or time.perf_counter() - started_at < max_seconds
 
     def compute(todo: list[tuple[int, int]]) -> bool:
@@ -372,16 +436,20 @@ def _run(
     def compute_and_write(todo: list[tuple[int, int]]) -> bool:
         """:func:`compute`, then wait for the part writer; it finishes the chunks handed over even on error."""
         nonlocal writer
-        if store is not None:
-            writer = _PartWriter(store)
+        writer = None
         try:
+            if store is not None:
+                with ctrl_c.held():  # a writer started is a writer closed
+                    writer = _PartWriter(store)
             complete = compute(todo)
         except BaseException:
             if writer is not None:
-                writer.close(raise_error=False)
+                with ctrl_c.held():
+                    writer.close(raise_error=False)
             raise
         if writer is not None:
-            writer.close()
+            with ctrl_c.held():
+                writer.close()
         return complete
 
     try:
@@ -393,7 +461,8 @@ def _run(
             complete = compute_and_write(store.missing())
     finally:
         if bar is not None:
-            bar.close()
+            with ctrl_c.held():
+                bar.close()
     if not complete:
         import warnings
 
