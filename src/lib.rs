@@ -42,6 +42,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(controller::controller_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(controller::plant_parameters, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // NumPy's C API is loaded here, at import, not as a run's first array is made: loading it
+    // runs Python code (numpy.lib.NumpyVersion), and a Ctrl-C landing there made the numpy
+    // crate panic (its `expect`) instead of raising KeyboardInterrupt.
+    drop(numpy::PyArray1::<f64>::from_vec(m.py(), Vec::new()));
     m.add("ENGINE_VERSION", ftsmc_core::ENGINE_VERSION)?;
     m.add("NOISE_STREAM", ftsmc_core::noise::NOISE_STREAM)?;
     m.add("RK3_STABILITY_LIMIT", ftsmc_core::integrator::RK3_STABILITY_LIMIT)?;

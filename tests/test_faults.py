@@ -176,7 +176,8 @@ INTERRUPTED_WRITER = textwrap.dedent(
     except KeyboardInterrupt:
         folder = store.parts_dir(Path(sys.argv[1]))
         listed = [[q.start, q.end] for q in store.load_manifest(folder).parts] if folder.exists() else []
-        print("interrupted", json.dumps({"handed": handed, "listed": listed}), flush=True)
+        finished = Path(sys.argv[1]).exists()  # a Ctrl-C as the sweep ended: every run is in out
+        print("interrupted", json.dumps({"handed": handed, "listed": listed, "finished": finished}), flush=True)
         sys.exit(0)
     print("done", flush=True)
     """
@@ -193,7 +194,7 @@ def interrupt_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dic
 
     reference = ftsmc.sweep(KILL_SPEC)
     args = [sys.executable, "-c", INTERRUPTED_WRITER, "", json.dumps(KILL_SPEC), str(CHUNK)]
-    outcomes = {"interrupted": 0, "done": 0, "two ctrl-c": 0, "chunks handed over": 0}
+    outcomes = {"interrupted": 0, "interrupted, out finished": 0, "done": 0, "two ctrl-c": 0, "chunks handed over": 0}
     duration = None
     for trial in range(trials):
         out = tmp_path / f"int-{trial}.parquet"
@@ -222,16 +223,19 @@ def interrupt_and_resume(tmp_path: Path, trials: int, rng: random.Random) -> dic
                     time.sleep(1.0)
                     p.kill()
                     pytest.fail(f"trial {trial}: the sweep hung after Ctrl-C; its threads:\n{p.stderr.read()}")
+                err = p.stderr.read()
             finally:
                 if p.poll() is None:
                     p.kill()
         # A Ctrl-C after the sweep returned, while the script prints, ends it without a line.
-        assert p.returncode in (0, -signal.SIGINT) and (line or p.returncode != 0), (line, p.returncode)
+        if not (p.returncode in (0, -signal.SIGINT) and (line or p.returncode != 0)):
+            pytest.fail(f"trial {trial}: exit code {p.returncode}, printed {line!r}, stderr:\n{err}")
         if line and line[0] == "interrupted":
             record = json.loads(line[1])
-            missing = [r for r in record["handed"] if r not in record["listed"]]
+            missing = [] if record["finished"] else [r for r in record["handed"] if r not in record["listed"]]
             assert not missing, f"trial {trial}: handed over, not listed when the sweep returned: {missing}"
             outcomes["interrupted"] += 1
+            outcomes["interrupted, out finished"] += record["finished"]
             outcomes["chunks handed over"] += len(record["handed"])
         else:
             outcomes["done"] += 1
@@ -322,6 +326,27 @@ def test_the_ctrl_c_guard_keeps_out_of_the_way_where_no_ctrl_c_can_come():
     worker.start()
     worker.join()
     assert seen == [None]  # off the main thread (where signal.signal would raise): nothing installed
+
+
+def test_a_ctrl_c_as_the_first_array_is_made_raises_no_panic():
+    # Loading NumPy's C API runs Python code; a Ctrl-C there, at a process's first run, made
+    # the numpy crate panic. It is loaded at import now: a Ctrl-C after that cannot reach it.
+    script = textwrap.dedent(
+        """
+        import numpy.lib
+        real, imported = numpy.lib.NumpyVersion, False
+        def version(*args):
+            if imported:
+                raise KeyboardInterrupt  # a Ctrl-C in the code the C API's loading runs
+            return real(*args)
+        numpy.lib.NumpyVersion = version
+        import ftsmc
+        imported = True
+        print(ftsmc.simulate("nominal", "pid", t_end=0.1).status)
+        """
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stdout.strip()) == (0, "completed"), done.stderr
 
 
 def test_ctrl_c_stops_one_long_simulate_within_a_second():

@@ -333,14 +333,14 @@ def _rot_third_part_before_the_first_merge(monkeypatch):
     real = store.Store.merge
     calls = []
 
-    def rot_then_merge(self, columns, row_group=store.MERGE_ROW_GROUP):
+    def rot_then_merge(self, columns, **kwargs):
         if not calls:
             victim = self.parts / self.manifest.parts[2].file
             data = bytearray(victim.read_bytes())
             data[200] ^= 1
             victim.write_bytes(bytes(data))
         calls.append(1)
-        return real(self, columns, row_group)
+        return real(self, columns, **kwargs)
 
     monkeypatch.setattr(store.Store, "merge", rot_then_merge)
     return calls

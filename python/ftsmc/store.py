@@ -58,7 +58,7 @@ import socket
 import time
 import warnings
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -902,8 +902,17 @@ class Store:
         self.manifest.merge_tmp = None
         self._save()
 
-    def merge(self, columns: list[str], row_group: int = MERGE_ROW_GROUP) -> bool:
-        """Prove and merge the parts into ``out``; False (and the damaged parts dropped) when a part fails its checks."""
+    def merge(
+        self,
+        columns: list[str],
+        row_group: int = MERGE_ROW_GROUP,
+        critical: Callable[[], AbstractContextManager[object]] = nullcontext,
+    ) -> bool:
+        """Prove and merge the parts into ``out``; False (and the damaged parts dropped) when a part fails its checks.
+
+        The last steps (the last row group, the rename, the folder's removal) run inside
+        ``critical()``: the sweep holds Ctrl-C back there, so none leaves a folder moved aside.
+        """
         parts = sorted(self.manifest.parts, key=lambda p: p.start)
         pos = 0
         for p in parts:
@@ -935,10 +944,11 @@ class Store:
                 self.manifest.merge_tmp = None
                 self._drop([p for p, _ in damaged])
                 return False
-        with self._writing(merged, merged.discard):
-            merged.finish()
-            self._publish(merged.tmp)
-        self._remove_folder()
+        with critical():
+            with self._writing(merged, merged.discard):
+                merged.finish()
+                self._publish(merged.tmp)
+            self._remove_folder()
         return True
 
     def _publish(self, tmp: Path) -> None:

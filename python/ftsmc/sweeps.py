@@ -457,7 +457,7 @@ def _run(
             store.merge_as_written(names)
         complete = compute_and_write(todo)
         # A part found damaged by the merge is dropped and its runs computed again.
-        while complete and store is not None and not store.merge(names):
+        while complete and store is not None and not store.merge(names, critical=ctrl_c.held):
             complete = compute_and_write(store.missing())
     finally:
         if bar is not None:
