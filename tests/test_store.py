@@ -457,6 +457,31 @@ def test_a_ctrl_c_as_the_file_written_ahead_is_made_leaves_no_file_and_resumes(t
     frames_equal(reference(SPEC), pd.read_parquet(out))
 
 
+@pytest.mark.parametrize("error", [KeyboardInterrupt(), OSError(5, "Input/output error")], ids=["ctrl-c", "EIO"])
+def test_a_failure_after_the_new_folder_is_renamed_into_place_is_itself_raised(tmp_path, monkeypatch, error):
+    # The clean-up of the folder's temporary name used to run after the rename too, and
+    # raised FileNotFoundError for that name in place of the Ctrl-C or the fsync's error.
+    out = tmp_path / "r.parquet"
+    real, calls = store._fsync_dir, []
+
+    def fsync_dir(path):
+        if Path(path) == tmp_path and not calls:  # the rename of the new folder into out's folder
+            calls.append(path)
+            raise error
+        real(path)
+
+    monkeypatch.setattr(store, "_fsync_dir", fsync_dir)
+    with pytest.raises(type(error)) as info:
+        ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
+    assert calls and not isinstance(info.value, FileNotFoundError)
+    if isinstance(error, OSError):
+        assert "r.parquet.parts" in str(info.value)
+    monkeypatch.undo()
+    assert ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK) == out  # the folder left is taken over
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert sorted(os.listdir(tmp_path)) == ["r.parquet"]
+
+
 def test_foreign_files_in_our_folder_are_ignored_and_kept(tmp_path):
     out = tmp_path / "r.parquet"
     unfinished(SPEC, out, 2)

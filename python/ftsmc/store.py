@@ -600,12 +600,21 @@ class Store:
 
     @classmethod
     def open(
-        cls, out: Path, key: Key, *, resume: bool = True, overwrite: bool = False, name: str = "out"
+        cls,
+        out: Path,
+        key: Key,
+        *,
+        resume: bool = True,
+        overwrite: bool = False,
+        name: str = "out",
+        critical: Callable[[], AbstractContextManager[object]] = nullcontext,
     ) -> Store | None:
         """Take ``out`` for writing the sweep ``key``: None when ``out`` already is its finished result.
 
         Refuses (ParameterError naming ``name``) what is not ours; cleans our own leftovers;
-        checks every listed part, warning of and dropping damaged ones.
+        checks every listed part, warning of and dropping damaged ones. The folder's creation
+        and the lock's taking run inside ``critical()`` (the sweep holds Ctrl-C back there, so
+        no lock is left held by an fd nobody owns); the checks of the parts do not.
         """
         check_writable(out, name)
         parts = parts_dir(out)
@@ -615,7 +624,8 @@ class Store:
                 cls._tidy(out, key, name)
                 return None
             if not parts.exists():
-                store = cls._create(out, key, overwrite, name)
+                with critical():
+                    store = cls._create(out, key, overwrite, name)
                 if store is not None:
                     return store
                 continue  # someone else created it meanwhile: look again
@@ -623,16 +633,20 @@ class Store:
                 load_manifest(parts)
             except NotOurs as why:
                 raise _foreign_folder(name, out, parts, str(why)) from None
-            fd = _take_lock(parts, out, name)
-            if fd is None:
-                continue
+            store = None
             try:
-                manifest = load_manifest(parts)  # again, now that it cannot change under us
-            except NotOurs as why:
-                os.close(fd)
-                raise _foreign_folder(name, out, parts, str(why)) from None
-            store = cls(out, key, fd, manifest, overwrite, name)
-            try:
+                with critical():  # a Ctrl-C held here acts at its end, inside this try
+                    fd = _take_lock(parts, out, name)
+                    if fd is None:
+                        continue
+                    try:
+                        manifest = load_manifest(parts)  # again, now that it cannot change under us
+                    except BaseException as why:
+                        os.close(fd)
+                        if isinstance(why, NotOurs):
+                            raise _foreign_folder(name, out, parts, str(why)) from None
+                        raise
+                    store = cls(out, key, fd, manifest, overwrite, name)
                 if cls._finished(out, key, overwrite, name):  # finished by a writer that has just left
                     if manifest.key == key:
                         store._remove_folder()
@@ -640,7 +654,8 @@ class Store:
                     return None
                 store._adopt(resume)
             except BaseException:
-                store.close()
+                if store is not None:
+                    store.close()
                 raise
             return store
         raise _refuse(
@@ -724,7 +739,6 @@ class Store:
             if parts.exists():
                 raise FileExistsError(errno.EEXIST, "exists")
             os.rename(tmp, parts)
-            _fsync_dir(out.parent)
         except BaseException as exc:
             for n in os.listdir(tmp):
                 _unlink(tmp / n)
@@ -733,6 +747,13 @@ class Store:
                 os.close(fd)
             if isinstance(exc, OSError) and exc.errno in (errno.EEXIST, errno.ENOTEMPTY):
                 return None
+            if isinstance(exc, OSError):
+                raise io_error(exc, parts, None, "creating the folder") from None
+            raise
+        try:
+            _fsync_dir(out.parent)
+        except BaseException as exc:
+            os.close(fd)  # the folder stays: empty, valid, and taken over by the next run
             if isinstance(exc, OSError):
                 raise io_error(exc, parts, None, "creating the folder") from None
             raise

@@ -231,15 +231,14 @@ def sweep(
             "give out='results.parquet' to write them as they finish",
         )
     names = column_names(engine)
-    store = (
-        Store.open(path, Key.current(spec.to_json(), n_runs), resume=resume, overwrite=overwrite)
-        if path is not None
-        else None
-    )
-    if path is not None and store is None:
-        return path  # already this sweep's finished file
     with _CtrlC() as ctrl_c:
+        store = None
         try:
+            if path is not None:
+                key = Key.current(spec.to_json(), n_runs)
+                store = Store.open(path, key, resume=resume, overwrite=overwrite, critical=ctrl_c.held)
+                if store is None:
+                    return path  # already this sweep's finished file
             return _run(
                 spec, engine, n_threads, store, path, client, output, progress, chunk_size, max_seconds, names, ctrl_c
             )
