@@ -256,13 +256,13 @@ class _CtrlC:
     then wait for each other forever; a second Ctrl-C inside the cleanup of the first can
     skip the part writer's close. (Measured on double Ctrl-Cs in a sweep's first 0.2 s: 1
     hang in 60 with a close that caught KeyboardInterrupt itself, 0 in 180 with this guard.)
-    So inside :meth:`held` a Ctrl-C is only noted, and the handler
-    installed before the sweep runs as the section ends; elsewhere, as in the engine's
-    compute, it acts at once. Once it has acted, the sweep is cleaning up: every later Ctrl-C
-    is dropped, as the KeyboardInterrupt is already on its way.
 
-    Signals reach only the main thread, and a handler that is not a Python callable
-    (ignored, or the default action) raises nothing: then this does nothing.
+    So inside :meth:`held` a Ctrl-C is only noted, and the handler installed before the
+    sweep runs as the section ends; elsewhere, as in the engine's compute, it acts at once.
+    Once it has acted, the sweep is cleaning up: every later Ctrl-C is dropped, as the
+    KeyboardInterrupt is already on its way. Signals reach only the main thread, and a
+    handler that is not a Python callable (ignored, or the default action) raises nothing:
+    there this does nothing.
     """
 
     def __init__(self) -> None:
@@ -359,7 +359,7 @@ class _PartWriter:
     def close(self, raise_error: bool = True) -> None:
         """Wait until every chunk handed over is written; then raise the first error (``raise_error``).
 
-        The caller holds Ctrl-C back around this ([`_CtrlC.held`]): a Ctrl-C must not cut the wait
+        The caller holds Ctrl-C back around this (:meth:`_CtrlC.held`): a Ctrl-C must not cut the wait
         short (at most two parts are left to write), as the store must not be closed, nor its lock
         released, while a part is being written.
         """
