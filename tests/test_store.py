@@ -67,6 +67,18 @@ def listed_parts(out: Path) -> list[dict]:
     return json.loads((parts_of(out) / store.MANIFEST).read_text())["parts"]
 
 
+def temporaries(folder: Path) -> list[str]:
+    """The names of ftsmc's temporary files and folders in ``folder``."""
+    return [n for n in os.listdir(folder) if n.endswith(store.TMP_SUFFIX)]
+
+
+def resumes_exactly(out: Path) -> None:
+    """Run SPEC into ``out`` again: it finishes, equals the uninterrupted sweep, and is all that is left."""
+    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
+    frames_equal(reference(SPEC), pd.read_parquet(out))
+    assert os.listdir(out.parent) == [out.name]
+
+
 # --- Data loss -------------------------------------------------------------------------------
 
 
@@ -430,7 +442,7 @@ def test_a_sweep_stopped_early_leaves_no_file_written_ahead_and_resumes_by_the_m
     out = tmp_path / "r.parquet"
     unfinished(SPEC, out, 1)
     assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] is None
-    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(store.TMP_SUFFIX)] == []
+    assert temporaries(tmp_path) == []
     ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
     frames_equal(reference(SPEC), pd.read_parquet(out))
 
@@ -451,7 +463,7 @@ def test_a_ctrl_c_as_the_file_written_ahead_is_made_leaves_no_file_and_resumes(t
     with pytest.raises(KeyboardInterrupt):
         ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
     monkeypatch.undo()
-    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(store.TMP_SUFFIX)] == []
+    assert temporaries(tmp_path) == []
     assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] is None
     ftsmc.sweep(SPEC, out=out, chunk_size=CHUNK)
     frames_equal(reference(SPEC), pd.read_parquet(out))
@@ -554,9 +566,7 @@ def test_a_full_disk_names_the_file_keeps_the_chunks_and_says_to_rerun(tmp_path,
     name = re.search(r"writing '([^']+)'", p.stdout).group(1)
     assert (Path(name).parent == tmp_path) if where == "merge" else (Path(name).parent == parts_of(out))
     assert not out.exists()
-    leftovers = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] + [
-        n for n in os.listdir(parts_of(out)) if n.endswith(store.TMP_SUFFIX)
-    ]
+    leftovers = temporaries(tmp_path) + temporaries(parts_of(out))
     assert leftovers == [], "no truncated temporary file is left"
     if where == "merge":
         assert len(listed_parts(out)) == 10  # every chunk was kept
@@ -606,13 +616,13 @@ def test_a_signal_during_the_merge_leaves_no_plausible_file_and_resumes(tmp_path
     ) as p:
         assert p.stdout.readline().strip() == "merging"
         assert p.stdout.readline().strip() == "merging"  # inside the merge, its temporary file open
-        temps = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+        temps = temporaries(tmp_path)
         assert len(temps) == 1 and temps[0].startswith(".r.parquet.")
         p.send_signal(sig)
         rest = p.stdout.read()
         p.wait(timeout=30)
     assert not out.exists()
-    temps_after = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+    temps_after = temporaries(tmp_path)
     if sig == signal.SIGINT:
         assert rest.strip() == "interrupted" and temps_after == []  # removed on the way out
     else:
@@ -620,9 +630,7 @@ def test_a_signal_during_the_merge_leaves_no_plausible_file_and_resumes(tmp_path
         assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] == temps[0]
     with pytest.warns(RuntimeWarning, match="0 of 40 rows are missing"):
         frames_equal(reference(SPEC), ftsmc.read_sweep(out))
-    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
-    frames_equal(reference(SPEC), pd.read_parquet(out))
-    assert os.listdir(tmp_path) == ["r.parquet"]
+    resumes_exactly(out)
 
 
 AHEAD_SIGNAL = interruptible_sweep(
@@ -645,23 +653,21 @@ def test_a_signal_while_the_file_is_written_ahead_keeps_the_parts_and_resumes(tm
         [sys.executable, "-c", AHEAD_SIGNAL, str(out)], stdout=subprocess.PIPE, text=True, preexec_fn=default_sigint
     ) as p:
         assert p.stdout.readline().strip() == "written"  # three parts listed and appended ahead
-        temps = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+        temps = temporaries(tmp_path)
         assert len(temps) == 1 and temps[0].startswith(".r.parquet.")
         assert json.loads((parts_of(out) / store.MANIFEST).read_text())["merge_tmp"] == temps[0]
         p.send_signal(sig)
         rest = p.stdout.read()
         p.wait(timeout=30)
     assert not out.exists()
-    temps_after = [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)]
+    temps_after = temporaries(tmp_path)
     if sig == signal.SIGINT:
         # The part being written is finished first, then the file written ahead is removed.
         assert rest.strip() == "interrupted" and temps_after == []
     else:
         assert temps_after == temps  # named in the manifest: the next run removes it
     assert [(p["start"], p["end"]) for p in listed_parts(out)][:3] == [(0, 8), (8, 16), (16, 24)]
-    assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
-    frames_equal(reference(SPEC), pd.read_parquet(out))
-    assert os.listdir(tmp_path) == ["r.parquet"]
+    resumes_exactly(out)
 
 
 DOUBLE_CTRL_C = interruptible_sweep(
@@ -707,7 +713,7 @@ def test_a_second_ctrl_c_still_waits_for_the_part_being_written(tmp_path, slow_p
                 p.kill()
     assert line[0] == "interrupted"
     assert [slow_part, slow_part + 8] in json.loads(line[1])
-    assert [n for n in os.listdir(tmp_path) if n.endswith(store.TMP_SUFFIX)] == []
+    assert temporaries(tmp_path) == []
     assert ftsmc.sweep(SPEC, out=out, threads=1, chunk_size=CHUNK) == out
     frames_equal(reference(SPEC), pd.read_parquet(out))
 

@@ -801,10 +801,7 @@ class Store:
     def _clean_leftovers(self) -> None:
         """Remove our temporary files (by name) and unlisted parts (by name): never anything else."""
         m = self.manifest
-        if m.merge_tmp:
-            _unlink(self.out.parent / m.merge_tmp)
-            m.merge_tmp = None
-            self._save()
+        self._forget_merge_file()
         listed = {p.file for p in m.parts}
         for n in os.listdir(self.parts):
             if (
@@ -917,11 +914,19 @@ class Store:
     def _abandon_ahead(self) -> None:
         """Stop writing ahead: close and delete its file, and take its name off the manifest."""
         ahead, self._ahead = self._ahead, None
-        if ahead is None:
-            return
-        ahead.discard()
-        self.manifest.merge_tmp = None
-        self._save()
+        if ahead is not None:
+            ahead.discard()
+        self._forget_merge_file()
+
+    def _forget_merge_file(self) -> None:
+        """Delete the temporary ``out`` the manifest names, if any, and take its name off.
+
+        The name is recorded before the file is made, so this finds it whatever was cut short.
+        """
+        if self.manifest.merge_tmp:
+            _unlink(self.out.parent / self.manifest.merge_tmp)
+            self.manifest.merge_tmp = None
+            self._save()
 
     def merge(
         self,
@@ -1019,12 +1024,7 @@ class Store:
         is deleted first: found by the name the manifest records before the file is made, so
         also when a Ctrl-C came between its making and its hand-over to this store."""
         try:
-            if self._ahead is not None:
-                self._abandon_ahead()
-            elif self.manifest.merge_tmp and self.parts.is_dir():
-                _unlink(self.out.parent / self.manifest.merge_tmp)
-                self.manifest.merge_tmp = None
-                self._save()
+            self._abandon_ahead()
         except OSError:
             pass  # its file is gone; a name left in the manifest is harmless (the next run unlinks it)
         if self._fd is not None:
